@@ -1,0 +1,8 @@
+"""lerobot-juicer: data-efficient imitation (JUICER) and language-guided data generation for LeRobot."""
+
+__version__ = "0.1.0"
+
+
+def register_all() -> None:
+    """Register every policy and env type we ship with LeRobot's registries (idempotent)."""
+    from lerobot_juicer.envs import configs as _env_configs  # noqa: F401

@@ -1,0 +1,311 @@
+"""`JuicerAssemblyEnv`: a gymnasium env that speaks LeRobot's env contract and real-robot units.
+
+Observation `pixels: {front, wrist}` (uint8 HWC), `agent_pos` (joint positions in the follower's units),
+optionally `environment_state` (part poses). Every step reports `info["is_success"]`. The full
+simulation state is a flat array (`get_state` / `set_state`) so that augmentation, teleop undo and
+verify-and-retry can return to any recorded moment and replay it bit for bit.
+"""
+
+from __future__ import annotations
+
+import logging
+from enum import StrEnum
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+from lerobot_juicer.envs.randomization import DomainRandomization, DomainRandomizer
+from lerobot_juicer.envs.robot_catalog import get_robot
+from lerobot_juicer.envs.robots import ROBOT_PREFIX, RobotSpec
+from lerobot_juicer.envs.scene import CAMERAS, SceneOptions, build_scene
+from lerobot_juicer.envs.tasks import Randomness, get_task_class
+from lerobot_juicer.envs.tasks.base import PART_PREFIX, body_pose
+
+logger = logging.getLogger(__name__)
+
+STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+
+
+class ActionSpace(StrEnum):
+    JOINT = "joint"  # absolute joint targets in real units (LeRobot's `action` for SO-100/Koch)
+    EE = "ee"  # tcp xyz (m, base frame) + 6-D rotation + gripper 0–100, through IK
+
+
+class ObsType(StrEnum):
+    PIXELS_AGENT_POS = "pixels_agent_pos"
+    STATE = "state"  # agent_pos + environment_state, no rendering: fast state-only experiments
+    ALL = "pixels_agent_pos_environment_state"
+
+
+def _choice(enum: type[StrEnum], value: str, what: str) -> StrEnum:
+    try:
+        return enum(value)
+    except ValueError:
+        raise ValueError(f"unknown {what} {value!r}; choose one of: {', '.join(e.value for e in enum)}") from None
+
+
+class JuicerAssemblyEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(
+        self,
+        task: str = "peg_in_hole",
+        robot: str = "so100",
+        action_space: str = "joint",
+        obs_type: str = "pixels_agent_pos",
+        image_size: tuple[int, int] = (224, 224),
+        fps: int = 30,
+        randomness: str = "low",
+        clearance: float = 0.0015,
+        shadows: bool = False,
+        reflections: bool = False,
+        domain_randomization: DomainRandomization | dict | None = None,
+        terminate_on_success: bool = True,
+        render_mode: str = "rgb_array",
+    ):
+        self.robot: RobotSpec = get_robot(robot)
+        self.task_impl = get_task_class(task)(clearance=clearance)
+        self.action_mode = _choice(ActionSpace, action_space, "action space")
+        self.obs_type = _choice(ObsType, obs_type, "obs_type")
+        self.randomness = _choice(Randomness, randomness, "randomness level")
+        self.options = SceneOptions(image_size=tuple(image_size), shadows=shadows, reflections=reflections, fps=fps)
+        self.render_mode = render_mode
+        self.terminate_on_success = terminate_on_success
+        self.metadata = {**self.metadata, "render_fps": fps}
+        self.task = self.task_impl.name
+        self.task_description = self.task_impl.description
+
+        self.mj_spec = build_scene(self.robot, self.task_impl, self.options)
+        self.model = self.mj_spec.compile()
+        self.data = mujoco.MjData(self.model)
+        if isinstance(domain_randomization, dict):
+            domain_randomization = DomainRandomization(**domain_randomization)
+        self.randomizer = DomainRandomizer(self.model, domain_randomization or DomainRandomization())
+
+        names = [ROBOT_PREFIX + n for n in self.robot.motor_names]
+        self._qadr = np.array([self.model.joint(n).qposadr[0] for n in names])
+        self._act = np.array([self.model.actuator(n).id for n in names])
+        self._camera_ids = {"front": self.model.camera("front").id, "wrist": self.model.camera(ROBOT_PREFIX + "wrist").id}
+        self._renderer: mujoco.Renderer | None = None  # created on first render, in the process that renders
+        self._ik = None
+        self._warned_bad_action = False
+        self._failure: str | None = None
+
+        n_motors = len(self.robot.motor_names)
+        real = self.robot.real_ranges
+        if self.action_mode is ActionSpace.JOINT:
+            self.action_space = gym.spaces.Box(real[:, 0].astype(np.float32), real[:, 1].astype(np.float32))
+        else:
+            cx, cy = self.robot.workspace_center
+            reach = self.robot.reach
+            low = np.array([cx - reach, cy - reach, 0.0] + [-1.0] * 6 + [0.0], np.float32)
+            high = np.array([cx + reach, cy + reach, reach] + [1.0] * 6 + [100.0], np.float32)
+            self.action_space = gym.spaces.Box(low, high)
+        obs: dict[str, gym.Space] = {
+            "agent_pos": gym.spaces.Box(-np.inf, np.inf, (n_motors,), np.float64),
+        }
+        if self.obs_type is not ObsType.STATE:
+            h, w = self.options.image_size
+            obs["pixels"] = gym.spaces.Dict(
+                {c: gym.spaces.Box(0, 255, (h, w, 3), np.uint8) for c in CAMERAS}
+            )
+        if self.obs_type is not ObsType.PIXELS_AGENT_POS:
+            obs["environment_state"] = gym.spaces.Box(-np.inf, np.inf, (7 * len(self.task_impl.parts),), np.float64)
+        self.observation_space = gym.spaces.Dict(obs)
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        mujoco.mj_resetData(self.model, self.data)
+        self._failure = None
+        self.task_impl.reset()
+        self.randomizer.apply(self.np_random)
+        home = self.robot.to_sim(np.asarray(self.robot.home, float))
+        self.data.qpos[self._qadr] = home
+        self.data.ctrl[self._act] = home
+        self._mirror_gripper()
+        for part, (pos, quat) in self.task_impl.initial_poses(self.robot, self.np_random, self.randomness).items():
+            self._place(part, pos, quat)
+        mujoco.mj_forward(self.model, self.data)
+        return self._observation(), self._info()
+
+    def step(self, action: np.ndarray):
+        ctrl = self._action_to_ctrl(np.asarray(action, dtype=np.float64))
+        self.data.ctrl[self._act] = ctrl
+        self._simulate(self.options.n_substeps)
+        info = self._info()
+        terminated = bool(info["is_success"] and self.terminate_on_success) or self._failure is not None
+        return self._observation(), float(info["is_success"]), terminated, False, info
+
+    def render(self) -> np.ndarray:
+        return self.render_camera("front")
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ------------------------------------------------------------------ state API
+    @property
+    def state_size(self) -> int:
+        return mujoco.mj_stateSize(self.model, STATE_SPEC) + self.task_impl.extra_state().size
+
+    def get_state(self) -> np.ndarray:
+        """The full integration state (time, qpos, qvel, act, warm start, ctrl, mocap…) + task variables."""
+        buf = np.empty(mujoco.mj_stateSize(self.model, STATE_SPEC))
+        mujoco.mj_getState(self.model, self.data, buf, STATE_SPEC)
+        return np.concatenate([buf, self.task_impl.extra_state()])
+
+    def set_state(self, state: np.ndarray) -> None:
+        state = np.asarray(state, dtype=np.float64)
+        n = mujoco.mj_stateSize(self.model, STATE_SPEC)
+        if state.shape != (self.state_size,):
+            raise ValueError(
+                f"state has shape {state.shape}, this env ({self.task}/{self.robot.name}) expects ({self.state_size},)"
+            )
+        mujoco.mj_setState(self.model, self.data, state[:n], STATE_SPEC)
+        self.task_impl.set_extra_state(state[n:])
+        self._failure = None
+        mujoco.mj_forward(self.model, self.data)
+
+    def render_state(self, state: np.ndarray, cameras: tuple[str, ...] = CAMERAS) -> dict[str, np.ndarray]:
+        """Images of a stored state, leaving the running simulation untouched."""
+        saved = self.get_state()
+        try:
+            self.set_state(state)
+            return {c: self.render_camera(c) for c in cameras}
+        finally:
+            self.set_state(saved)
+
+    # ------------------------------------------------------------------ helpers
+    def render_camera(self, camera: str) -> np.ndarray:
+        if camera not in self._camera_ids:
+            raise ValueError(f"unknown camera {camera!r}; choose one of: {', '.join(self._camera_ids)}")
+        if self._renderer is None:
+            h, w = self.options.image_size
+            self._renderer = mujoco.Renderer(self.model, h, w)
+        self._renderer.update_scene(self.data, self._camera_ids[camera])
+        return self._renderer.render()
+
+    def joint_positions(self) -> np.ndarray:
+        """Current joint positions in real units (what `agent_pos` reports)."""
+        return self.robot.to_real(self.data.qpos[self._qadr])
+
+    def part_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        return {p.name: body_pose(self.model, self.data, p.name) for p in self.task_impl.parts}
+
+    def scene_description(self) -> dict[str, Any]:
+        """The scene as a tree (objects → parts → joints, with activation states) for language tools."""
+        assembled = self.task_impl.assembled(self.model, self.data)
+        parts = []
+        for p in self.task_impl.parts:
+            pos, quat = body_pose(self.model, self.data, p.name)
+            parts.append({"name": p.name, "kind": p.kind, "movable": p.movable, "position": pos.round(4).tolist(),
+                          "quaternion": quat.round(4).tolist(), "joints": list(p.joints)})
+        return {
+            "task": self.task,
+            "instruction": self.task_description,
+            "robot": {"name": self.robot.name, "joints": dict(zip(self.robot.feature_names,
+                                                                   self.joint_positions().round(2).tolist(),
+                                                                   strict=True))},
+            "objects": parts,
+            "assemblies": [{"child": a.child, "parent": a.parent, "assembled": ok}
+                           for a, ok in zip(self.task_impl.assemblies, assembled, strict=True)],
+        }
+
+    def _place(self, part: str, pos: np.ndarray, quat: np.ndarray) -> None:
+        body = self.model.body(PART_PREFIX + part)
+        if body.mocapid[0] >= 0:
+            self.data.mocap_pos[body.mocapid[0]] = pos
+            self.data.mocap_quat[body.mocapid[0]] = quat
+        else:
+            adr = self.model.joint(PART_PREFIX + part).qposadr[0]
+            self.data.qpos[adr : adr + 3] = pos
+            self.data.qpos[adr + 3 : adr + 7] = quat
+
+    def _mirror_gripper(self) -> None:
+        mirror = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, ROBOT_PREFIX + "gripper_mirror")
+        if mirror >= 0:
+            self.data.qpos[self.model.jnt_qposadr[mirror]] = self.data.qpos[self._qadr[-1]]
+
+    def _action_to_ctrl(self, action: np.ndarray) -> np.ndarray:
+        """Sanitise (NaN → hold, out of range → clip, warn once) and convert to actuator targets."""
+        expected = self.action_space.shape
+        if action.shape != expected:
+            raise ValueError(f"action has shape {action.shape}, expected {expected} for action_space={self.action_mode}")
+        bad = ~np.isfinite(action)
+        low, high = self.action_space.low.astype(np.float64), self.action_space.high.astype(np.float64)
+        out_of_range = (action < low) | (action > high)
+        if (bad.any() or out_of_range.any()) and not self._warned_bad_action:
+            logger.warning("action %s has non-finite or out-of-range values; clipping to the actuator ranges "
+                           "(further warnings suppressed)", np.round(action, 3).tolist())
+            self._warned_bad_action = True
+        if self.action_mode is ActionSpace.JOINT:
+            held = self.robot.to_real(self.data.ctrl[self._act])
+            action = np.clip(np.where(bad, held, action), low, high)
+            return self.robot.to_sim(action)
+        current = self._ee_command()
+        action = np.clip(np.where(bad, current, action), low, high)
+        from lerobot_juicer.envs.ik import rot6d_to_matrix
+
+        q_arm = self._get_ik().solve(self.data.qpos[self._qadr], action[:3], rot6d_to_matrix(action[3:9]))
+        gripper = self.robot.to_sim(np.concatenate([self.robot.to_real(q_arm), action[9:10]]))[-1]
+        return np.concatenate([q_arm, [gripper]])
+
+    def _ee_command(self) -> np.ndarray:
+        from lerobot_juicer.envs.ik import matrix_to_rot6d
+
+        site = self.data.site(ROBOT_PREFIX + "tcp")
+        gripper = self.robot.to_real(self.data.ctrl[self._act])[-1]
+        return np.concatenate([site.xpos, matrix_to_rot6d(site.xmat.reshape(3, 3)), [gripper]])
+
+    def ee_pose(self) -> np.ndarray:
+        """The current tcp pose as an `ee` action (xyz, 6-D rotation, gripper target)."""
+        return self._ee_command()
+
+    def _get_ik(self):
+        if self._ik is None:
+            from lerobot_juicer.envs.ik import EndEffectorIK
+
+            self._ik = EndEffectorIK(self.robot)
+        return self._ik
+
+    def _simulate(self, n_steps: int) -> None:
+        """Step the physics; an unstable simulation ends the episode instead of raising.
+
+        MuJoCo resets the data itself when positions, velocities or accelerations go bad and only
+        counts a warning, so the counters are what tells us.
+        """
+        before = self._instability_count()
+        for _ in range(n_steps):
+            mujoco.mj_step(self.model, self.data)
+            if self._instability_count() != before or not np.isfinite(self.data.qacc).all():
+                self._failure = f"simulation unstable at t={self.data.time:.3f}s (bad positions/velocities/accelerations)"
+                logger.warning("%s: %s; ending the episode", self.task, self._failure)
+                break
+
+    def _instability_count(self) -> int:
+        w = mujoco.mjtWarning
+        return sum(self.data.warning[k].number for k in (w.mjWARN_BADQPOS, w.mjWARN_BADQVEL, w.mjWARN_BADQACC))
+
+    def _observation(self) -> dict[str, Any]:
+        obs: dict[str, Any] = {"agent_pos": self.joint_positions()}
+        if self.obs_type is not ObsType.STATE:
+            obs["pixels"] = {c: self.render_camera(c) for c in CAMERAS}
+        if self.obs_type is not ObsType.PIXELS_AGENT_POS:
+            obs["environment_state"] = np.concatenate([np.concatenate(p) for p in self.part_poses().values()])
+        return obs
+
+    def _info(self) -> dict[str, Any]:
+        assembled = self.task_impl.assembled(self.model, self.data) if self._failure is None else [False]
+        n = len(self.task_impl.assemblies)
+        info = {
+            "is_success": bool(self._failure is None and all(assembled)),
+            "parts_assembled": int(sum(assembled)) if self._failure is None else 0,
+            "n_assemblies": n,
+        }
+        if self._failure is not None:
+            info["failure_reason"] = self._failure
+        return info

@@ -1,0 +1,138 @@
+"""LeRobot env types: `--env.type=juicer_assembly` in `lerobot-train` / `lerobot-eval`.
+
+Features are derived from the robot and the cameras, so what a policy trained on our simulated data
+expects is exactly what the same robot's real follower produces (`observation.state`, `action`,
+`observation.images.<camera>`). This module stays light: MuJoCo loads only when envs are created.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lerobot.configs import FeatureType, PolicyFeature
+from lerobot.envs.configs import EnvConfig
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
+
+from lerobot_juicer.envs.registration import gym_id
+from lerobot_juicer.envs.robot_catalog import get_robot
+from lerobot_juicer.envs.scene import CAMERAS
+from lerobot_juicer.envs.tasks import get_task_class
+
+OBS_TYPES = ("pixels_agent_pos", "state", "pixels_agent_pos_environment_state")
+ACTION_SPACES = ("joint", "ee")
+EE_ACTION_NAMES = ["x", "y", "z", "rot6d_0", "rot6d_1", "rot6d_2", "rot6d_3", "rot6d_4", "rot6d_5", "gripper.pos"]
+
+
+@EnvConfig.register_subclass("juicer_assembly")
+@dataclass
+class JuicerAssemblyEnvConfig(EnvConfig):
+    # Task name: one_leg or peg_in_hole (the gym id juicer/<Task>-v0 is derived from it).
+    task: str | None = "peg_in_hole"
+    # Robot: so100, so101, koch (LeRobot's followers' units) or panda (the papers' 7-DoF arm).
+    robot: str = "so100"
+    # joint: absolute joint targets in real units; ee: tcp xyz + 6-D rotation + gripper via IK.
+    action_space: str = "joint"
+    # pixels_agent_pos (cameras + joints), state (joints + part poses, no rendering), or both.
+    obs_type: str = "pixels_agent_pos"
+    fps: int = 30
+    # Camera image size; both cameras share it (LeRobot's diffusion needs equal shapes).
+    observation_height: int = 224
+    observation_width: int = 224
+    # Initial-state randomness of the parts: low, med or high.
+    randomness: str = "low"
+    # Total clearance between a part and its socket, metres (1–2 mm is tight).
+    clearance: float = 0.0015
+    # Seconds per episode; None uses the task's default.
+    episode_seconds: float | None = None
+    shadows: bool = False
+    # Domain randomization (sim-to-real): lighting, colours, camera position noise (m).
+    randomize_lighting: bool = False
+    randomize_colors: bool = False
+    camera_jitter: float = 0.0
+    render_mode: str = "rgb_array"
+    features: dict[str, PolicyFeature] = field(default_factory=dict)
+    features_map: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self):
+        get_task_class(self.task)  # unknown names fail here, listing the valid ones
+        robot = get_robot(self.robot)
+        if self.action_space not in ACTION_SPACES:
+            raise ValueError(f"unknown action_space {self.action_space!r}; choose one of: {', '.join(ACTION_SPACES)}")
+        if self.obs_type not in OBS_TYPES:
+            raise ValueError(f"unknown obs_type {self.obs_type!r}; choose one of: {', '.join(OBS_TYPES)}")
+        if self.observation_height <= 0 or self.observation_width <= 0:
+            raise ValueError("observation_height and observation_width must be positive")
+        n_action = len(robot.motor_names) if self.action_space == "joint" else len(EE_ACTION_NAMES)
+        self.features = {
+            ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(n_action,)),
+            "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(len(robot.motor_names),)),
+        }
+        self.features_map = {ACTION: ACTION, "agent_pos": OBS_STATE}
+        if self.obs_type != "state":
+            for cam in CAMERAS:
+                self.features[f"pixels/{cam}"] = PolicyFeature(
+                    type=FeatureType.VISUAL, shape=(self.observation_height, self.observation_width, 3)
+                )
+                self.features_map[f"pixels/{cam}"] = f"{OBS_IMAGES}.{cam}"
+        if self.obs_type != "pixels_agent_pos":
+            n_parts = len(get_task_class(self.task).parts)
+            self.features["environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(7 * n_parts,))
+            self.features_map["environment_state"] = OBS_ENV_STATE
+
+    @property
+    def package_name(self) -> str:
+        return "lerobot_juicer.envs"
+
+    @property
+    def gym_id(self) -> str:
+        return gym_id(get_task_class(self.task).gym_name)
+
+    @property
+    def max_episode_steps(self) -> int:
+        seconds = self.episode_seconds or get_task_class(self.task).episode_seconds
+        return int(round(seconds * self.fps))
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {
+            "robot": self.robot,
+            "action_space": self.action_space,
+            "obs_type": self.obs_type,
+            "image_size": (self.observation_height, self.observation_width),
+            "fps": self.fps,
+            "randomness": self.randomness,
+            "clearance": self.clearance,
+            "shadows": self.shadows,
+            "domain_randomization": {
+                "lighting": self.randomize_lighting,
+                "colors": self.randomize_colors,
+                "camera_jitter": self.camera_jitter,
+            },
+            "render_mode": self.render_mode,
+            "max_episode_steps": self.max_episode_steps,
+        }
+
+    def dataset_features(self, use_video: bool = True) -> dict[str, dict]:
+        """LeRobotDataset features for recordings of this env: the real follower's schema."""
+        robot = get_robot(self.robot)
+        names = robot.feature_names
+        action_names = names if self.action_space == "joint" else EE_ACTION_NAMES
+        features: dict[str, dict] = {
+            ACTION: {"dtype": "float32", "shape": (len(action_names),), "names": list(action_names)},
+            OBS_STATE: {"dtype": "float32", "shape": (len(names),), "names": list(names)},
+        }
+        if self.obs_type != "state":
+            for cam in CAMERAS:
+                features[f"{OBS_IMAGES}.{cam}"] = {
+                    "dtype": "video" if use_video else "image",
+                    "shape": (self.observation_height, self.observation_width, 3),
+                    "names": ["height", "width", "channels"],
+                }
+        if self.obs_type != "pixels_agent_pos":
+            parts = get_task_class(self.task).parts
+            features[OBS_ENV_STATE] = {
+                "dtype": "float32",
+                "shape": (7 * len(parts),),
+                "names": [f"{p.name}.{c}" for p in parts for c in ("x", "y", "z", "qw", "qx", "qy", "qz")],
+            }
+        return features

@@ -1,0 +1,99 @@
+"""The world an episode runs in: table, light, cameras, the robot attached, the task's parts added.
+
+Built as an MjSpec so that robots and tasks stay separate models composed with `attach` (the robot
+under the `robot/` prefix), and so that image sizes, shadows and the physics step are settings,
+not edits to XML files.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from lerobot_juicer.envs.robots import ROBOT_PREFIX, RobotSpec, build_robot_spec, look_at_quat
+
+if TYPE_CHECKING:
+    import mujoco
+
+    from lerobot_juicer.envs.tasks.base import AssemblyTask
+
+CAMERAS = ("front", "wrist")
+
+
+@dataclass(frozen=True)
+class SceneOptions:
+    """Rendering and physics settings that shape the compiled model."""
+
+    image_size: tuple[int, int] = (224, 224)  # (height, width) of every camera
+    shadows: bool = False  # over 10x slower on a CPU renderer
+    reflections: bool = False
+    physics_dt: float = 0.002  # target physics step; adjusted so that steps divide the control period
+    fps: int = 30
+
+    @property
+    def n_substeps(self) -> int:
+        return max(1, round(1.0 / (self.fps * self.physics_dt)))
+
+    @property
+    def timestep(self) -> float:
+        return 1.0 / (self.fps * self.n_substeps)
+
+
+def front_camera_pose(robot: RobotSpec) -> tuple[np.ndarray, np.ndarray]:
+    """A camera facing the robot across the workspace, scaled to the arm's size."""
+    cx, cy = robot.workspace_center
+    scale = robot.reach
+    target = np.array([cx, cy, 0.05 * scale / 0.4])
+    eye = np.array([cx + 0.75 * scale, cy, 0.55 * scale])
+    return eye, target
+
+
+def build_scene(robot: RobotSpec, task: AssemblyTask, options: SceneOptions) -> mujoco.MjSpec:
+    import mujoco
+
+    spec = mujoco.MjSpec()
+    spec.modelname = f"{task.name}_{robot.name}"
+    spec.compiler.degree = False
+    spec.compiler.autolimits = True
+    spec.option.timestep = options.timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = 10.0
+    h, w = options.image_size
+    spec.visual.global_.offheight = max(h, 480)
+    spec.visual.global_.offwidth = max(w, 640)
+    spec.visual.quality.shadowsize = 2048 if options.shadows else 0
+    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    spec.visual.headlight.diffuse = [0.4, 0.4, 0.4]
+
+    grid = spec.add_texture(
+        name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        width=256, height=256, rgb1=[0.72, 0.66, 0.58], rgb2=[0.66, 0.6, 0.52],
+    )
+    del grid
+    table = spec.add_material(name="table", reflectance=0.2 if options.reflections else 0.0)
+    table.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
+    table.texrepeat = [8, 8]
+    size = 1.5 * robot.reach
+    spec.worldbody.add_geom(
+        name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[size, size, 0.05], material="table",
+        friction=[1.0, 0.005, 0.0001],
+    )
+    spec.worldbody.add_light(
+        name="key", pos=[robot.workspace_center[0], -0.5 * size, 1.5 * size],
+        dir=list(-np.array([0, -0.5, 1.5]) / np.linalg.norm([0, -0.5, 1.5])),
+        diffuse=[0.7, 0.7, 0.7], castshadow=options.shadows,
+    )
+    eye, target = front_camera_pose(robot)
+    spec.worldbody.add_camera(name="front", pos=list(eye), quat=list(look_at_quat(eye, target, [0, 0, 1])),
+                              fovy=55)
+
+    frame = spec.worldbody.add_frame(name="robot_mount")
+    spec.attach(build_robot_spec(robot), prefix=ROBOT_PREFIX, frame=frame)
+    task.build(spec, robot)
+    if not options.shadows:
+        for geom in spec.geoms:
+            geom.castshadow = False
+    return spec

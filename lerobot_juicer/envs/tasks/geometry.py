@@ -1,0 +1,66 @@
+"""Parametric part geometry from primitives: MuJoCo collides meshes by their convex hulls, so holes
+and sockets are built from boxes, which keeps the clearance exact (1–2 mm) and collisions cheap."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from lerobot_juicer.envs.tasks.base import PART_PREFIX
+
+if TYPE_CHECKING:
+    import mujoco
+
+PART_FRICTION = [1.0, 0.005, 0.0001]
+
+
+def add_part_body(parent: mujoco.MjsBody, name: str, movable: bool) -> mujoco.MjsBody:
+    """A part's body: movable parts get a free joint of the same name; fixed ones are mocap bodies,
+    static for the physics but placeable at every reset (their pose is part of the saved state)."""
+    body = parent.add_body(name=PART_PREFIX + name, mocap=not movable)
+    if movable:
+        body.add_freejoint(name=PART_PREFIX + name)
+    return body
+
+
+def add_box(body: mujoco.MjsBody, half: tuple, pos=(0, 0, 0), quat=(1, 0, 0, 0), rgba=None, mass=None,
+            name: str | None = None) -> mujoco.MjsGeom:
+    import mujoco
+
+    kwargs = {"name": name} if name else {}
+    geom = body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half), pos=list(pos), quat=list(quat),
+                         friction=PART_FRICTION, condim=4, **kwargs)
+    if rgba is not None:
+        geom.rgba = list(rgba)
+    if mass is not None:
+        geom.mass = mass
+    return geom
+
+
+def add_square_socket(body: mujoco.MjsBody, center, inner_half: float, wall: float, height: float, rgba,
+                      mass: float | None = None) -> None:
+    """Four walls around a square hole of side 2·inner_half, standing on `center` (its floor level)."""
+    cx, cy, cz = center
+    outer = inner_half + wall
+    for sign in (-1, 1):
+        add_box(body, (outer, wall / 2, height / 2), (cx, cy + sign * (inner_half + wall / 2), cz + height / 2),
+                rgba=rgba, mass=mass)
+        add_box(body, (wall / 2, inner_half, height / 2), (cx + sign * (inner_half + wall / 2), cy, cz + height / 2),
+                rgba=rgba, mass=mass)
+
+
+def add_ring_socket(body: mujoco.MjsBody, center, inner_radius: float, wall: float, height: float, rgba,
+                    segments: int = 12, mass: float | None = None) -> None:
+    """A ring of `segments` boxes whose inner faces are tangent to a circle of `inner_radius`.
+
+    The boxes overlap at their corners so that a cylinder cannot slip between them.
+    """
+    cx, cy, cz = center
+    half_chord = (inner_radius + wall) * np.tan(np.pi / segments) * 1.05
+    r_mid = inner_radius + wall / 2
+    for k in range(segments):
+        a = 2 * np.pi * k / segments
+        quat = (np.cos(a / 2), 0.0, 0.0, np.sin(a / 2))
+        add_box(body, (wall / 2, half_chord, height / 2),
+                (cx + r_mid * np.cos(a), cy + r_mid * np.sin(a), cz + height / 2), quat=quat, rgba=rgba, mass=mass)

@@ -1,0 +1,85 @@
+"""`one_leg`: grasp a table leg lying on the table, stand it up and insert it into the tabletop socket.
+
+FurnitureBench's one_leg, in parametric primitives scaled to small arms: the leg is a cylinder, the
+socket a ring of boxes on the tabletop with a 1–2 mm radial clearance, and the tabletop rests
+against a fixed corner fixture so that pushing the leg in does not slide it away.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from lerobot_juicer.envs.tasks.base import (
+    Assembly,
+    AssemblyTask,
+    PartInfo,
+    Randomness,
+    Symmetry,
+    register_task,
+    scatter,
+    yaw_quat,
+)
+from lerobot_juicer.envs.tasks.geometry import PART_FRICTION, add_box, add_part_body, add_ring_socket
+
+if TYPE_CHECKING:
+    import mujoco
+
+    from lerobot_juicer.envs.robots import RobotSpec
+
+LEG_RADIUS, LEG_HALF_LENGTH = 0.008, 0.035
+TOP_HALF = (0.045, 0.045, 0.006)
+SOCKET_AT = (0.022, 0.022)  # socket centre on the tabletop, from its centre
+SOCKET_HEIGHT, SOCKET_WALL = 0.012, 0.004
+WOOD = (0.78, 0.6, 0.4, 1)
+
+
+@register_task("one_leg", "OneLeg")
+class OneLeg(AssemblyTask):
+    episode_seconds = 40.0
+    parts = [
+        PartInfo("leg", "leg", movable=True),
+        PartInfo("tabletop", "tabletop", movable=True),
+        PartInfo("fixture", "fixture", movable=False),
+    ]
+    assemblies = [
+        Assembly("leg", "tabletop", (*SOCKET_AT, TOP_HALF[2] + LEG_HALF_LENGTH), symmetry=Symmetry.AXIAL)
+    ]
+
+    def build(self, spec: mujoco.MjSpec, robot: RobotSpec) -> None:
+        import mujoco
+
+        leg = add_part_body(spec.worldbody, "leg", movable=True)
+        leg.add_geom(name="leg", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[LEG_RADIUS, LEG_HALF_LENGTH, 0],
+                     rgba=list(WOOD), mass=0.02, friction=PART_FRICTION, condim=4)
+        top = add_part_body(spec.worldbody, "tabletop", movable=True)
+        add_box(top, TOP_HALF, rgba=(0.85, 0.72, 0.55, 1), mass=0.15, name="tabletop")
+        add_ring_socket(top, (*SOCKET_AT, TOP_HALF[2]), LEG_RADIUS + self.clearance / 2, SOCKET_WALL,
+                        SOCKET_HEIGHT, rgba=(0.4, 0.3, 0.25, 1), mass=0.002)
+        fixture = add_part_body(spec.worldbody, "fixture", movable=False)
+        # Two low walls behind and beside the tabletop's resting place (the fixture body sits at its corner).
+        add_box(fixture, (TOP_HALF[0] + 0.01, 0.005, 0.01), (0, TOP_HALF[1] + 0.006, 0.01), rgba=(0.3, 0.3, 0.35, 1))
+        add_box(fixture, (0.005, TOP_HALF[1] + 0.01, 0.01), (-TOP_HALF[0] - 0.006, 0, 0.01), rgba=(0.3, 0.3, 0.35, 1))
+
+    def initial_poses(self, robot: RobotSpec, rng: np.random.Generator, randomness: Randomness):
+        c = np.array([*robot.workspace_center, 0.0])
+        r = robot.workspace_radius
+        top_pos = c + [0.0, 0.5 * r, TOP_HALF[2]]
+        # The tabletop sits in its fixture; only the leg is scattered.
+        leg_pos, leg_yaw = scatter(c + [0.0, -0.5 * r, LEG_RADIUS], robot, rng, randomness)
+        lying = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])  # axis along world y
+        leg_quat = _mul(yaw_quat(leg_yaw + np.pi / 2), lying)
+        return {
+            "tabletop": (top_pos, np.array([1.0, 0, 0, 0])),
+            "fixture": (top_pos - [0, 0, TOP_HALF[2]], np.array([1.0, 0, 0, 0])),
+            "leg": (leg_pos, leg_quat),
+        }
+
+
+def _mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    import mujoco
+
+    out = np.zeros(4)
+    mujoco.mju_mulQuat(out, a, b)
+    return out

@@ -1,0 +1,204 @@
+import logging
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import lerobot_juicer.envs  # noqa: F401  (registers the gym ids)
+from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+from lerobot_juicer.envs.registration import register_gym_envs
+from lerobot_juicer.envs.robot_catalog import ROBOTS
+from lerobot_juicer.envs.tasks import TASKS
+from lerobot_juicer.envs.tasks.base import PART_PREFIX
+
+SMALL = (64, 64)
+
+
+def make(task="peg_in_hole", robot="so100", **kw):
+    kw.setdefault("image_size", SMALL)
+    return JuicerAssemblyEnv(task=task, robot=robot, **kw)
+
+
+@pytest.mark.parametrize("env_id", register_gym_envs())
+def test_check_env_on_every_registered_id(env_id):
+    env = gym.make(env_id, image_size=SMALL, disable_env_checker=True)
+    check_env(env.unwrapped, skip_render_check=False)
+    env.close()
+
+
+@pytest.mark.parametrize("robot", list(ROBOTS))
+@pytest.mark.parametrize("task", list(TASKS))
+def test_every_robot_and_task_simulates_one_second_warning_free(task, robot):
+    env = make(task, robot, obs_type="state")
+    obs, _ = env.reset(seed=0)
+    for _ in range(env.options.fps):
+        obs, _, terminated, _, info = env.step(obs["agent_pos"])  # hold the current pose
+    assert all(w.number == 0 for w in env.data.warning), [w.number for w in env.data.warning]
+    assert not terminated and "failure_reason" not in info
+    # Parts rest on the table: nothing fell through or flew off.
+    for name, (pos, _) in env.part_poses().items():
+        assert 0.0 <= pos[2] < 0.1, (name, pos)
+
+
+def test_state_round_trip_replays_bit_for_bit():
+    env = make("one_leg", obs_type="state")
+    env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    home = env.joint_positions()
+    for _ in range(5):
+        env.step(home + rng.normal(0, 3, home.shape))
+    saved = env.get_state()
+    actions = [home + rng.normal(0, 5, home.shape) for _ in range(20)]
+    first = [env.step(a)[0]["environment_state"] for a in actions]
+    first_state = env.get_state()
+    env.reset(seed=99)  # somewhere else entirely
+    env.set_state(saved)
+    second = [env.step(a)[0]["environment_state"] for a in actions]
+    np.testing.assert_array_equal(np.array(first), np.array(second))
+    np.testing.assert_array_equal(first_state, env.get_state())
+
+
+def test_set_state_rejects_a_state_of_the_wrong_size():
+    env = make(obs_type="state")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="expects"):
+        env.set_state(np.zeros(3))
+
+
+def test_render_state_shows_the_stored_state_and_leaves_the_sim_alone():
+    env = make()
+    obs, _ = env.reset(seed=1)
+    stored = env.get_state()
+    env.step(obs["agent_pos"] + np.array([30, 0, 0, 0, 0, 0]))
+    now = env.get_state()
+    images = env.render_state(stored)
+    np.testing.assert_array_equal(images["front"], obs["pixels"]["front"])
+    np.testing.assert_array_equal(images["wrist"], obs["pixels"]["wrist"])
+    np.testing.assert_array_equal(env.get_state(), now)
+
+
+def test_seeded_resets_reproduce_and_differ_across_seeds():
+    env = make("one_leg", randomness="high", obs_type="state")
+    a = env.reset(seed=7)[0]["environment_state"]
+    b = env.reset(seed=7)[0]["environment_state"]
+    c = env.reset(seed=8)[0]["environment_state"]
+    np.testing.assert_array_equal(a, b)
+    assert not np.allclose(a, c)
+
+
+def _put_at_assembled_pose(env, assembly, offset=(0, 0, 0), rot_about_x_deg=0.0):
+    parent_pos, parent_quat = env.part_poses()[assembly.parent]
+    rel = np.zeros(3)
+    mujoco.mju_rotVecQuat(rel, np.asarray(assembly.rel_pos) + offset, parent_quat)
+    quat = np.zeros(4)
+    mujoco.mju_mulQuat(quat, parent_quat, np.asarray(assembly.rel_quat, float))
+    half = np.deg2rad(rot_about_x_deg) / 2
+    tilted = np.zeros(4)
+    mujoco.mju_mulQuat(tilted, quat, np.array([np.cos(half), np.sin(half), 0, 0]))
+    adr = env.model.joint(PART_PREFIX + assembly.child).qposadr[0]
+    env.data.qpos[adr : adr + 3] = parent_pos + rel
+    env.data.qpos[adr + 3 : adr + 7] = tilted
+    mujoco.mj_forward(env.model, env.data)
+    return env._info()
+
+
+@pytest.mark.parametrize("task", list(TASKS))
+def test_success_detector_true_when_assembled_false_when_displaced_or_rotated(task):
+    env = make(task, obs_type="state")
+    env.reset(seed=0)
+    assembly = env.task_impl.assemblies[0]
+    assert _put_at_assembled_pose(env, assembly)["is_success"]
+    assert _put_at_assembled_pose(env, assembly)["parts_assembled"] == 1
+    assert _put_at_assembled_pose(env, assembly, offset=(0.004, 0, 0))["is_success"]  # within 5 mm
+    for offset in [(0.01, 0, 0), (0, 0.01, 0), (0, 0, 0.01)]:
+        assert not _put_at_assembled_pose(env, assembly, offset=offset)["is_success"], offset
+    assert not _put_at_assembled_pose(env, assembly, rot_about_x_deg=30)["is_success"]
+    assert _put_at_assembled_pose(env, assembly, rot_about_x_deg=10)["is_success"]  # cos 10° > 0.94
+
+
+def test_assembled_peg_stays_assembled_under_physics():
+    env = make("peg_in_hole", obs_type="state")
+    obs, _ = env.reset(seed=0)
+    _put_at_assembled_pose(env, env.task_impl.assemblies[0])
+    for _ in range(30):
+        obs, _, terminated, _, info = env.step(obs["agent_pos"])
+    assert info["is_success"] and terminated
+
+
+def test_bad_actions_are_clipped_with_one_warning(caplog):
+    env = make(obs_type="state")
+    obs, _ = env.reset(seed=0)
+    wild = obs["agent_pos"].copy()
+    wild[0], wild[1], wild[2] = np.nan, np.inf, 1e6
+    with caplog.at_level(logging.WARNING):
+        for _ in range(3):
+            obs, _, terminated, _, info = env.step(wild)
+    assert sum("clipping" in r.message for r in caplog.records) == 1
+    assert np.isfinite(obs["agent_pos"]).all() and not terminated
+    ctrl = env.robot.to_real(env.data.ctrl[env._act])
+    assert ctrl[2] == pytest.approx(env.action_space.high[2], rel=1e-5)
+
+
+def test_wrong_action_shape_is_an_error():
+    env = make(obs_type="state")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="expected"):
+        env.step(np.zeros(3))
+
+
+def test_instability_ends_the_episode_with_a_reason():
+    env = make(obs_type="state")
+    obs, _ = env.reset(seed=0)
+    env.data.qvel[:] = 1e12
+    obs, _, terminated, _, info = env.step(obs["agent_pos"])
+    assert terminated and not info["is_success"]
+    assert "unstable" in info["failure_reason"]
+    env.reset(seed=0)  # the process and the env keep working
+    assert "failure_reason" not in env.step(env.joint_positions())[4]
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [({"task": "two_legs"}, "one_leg"), ({"robot": "ur10"}, "so100"), ({"action_space": "torque"}, "joint, ee"),
+     ({"obs_type": "depth"}, "pixels_agent_pos"), ({"randomness": "extreme"}, "low, med, high")],
+)
+def test_unknown_names_list_the_choices(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        make(**kwargs)
+
+
+@pytest.mark.parametrize("robot", ["so100", "panda"])
+def test_ee_actions_move_the_tcp_to_the_commanded_position(robot):
+    env = make(robot=robot, action_space="ee", obs_type="state")
+    env.reset(seed=0)
+    start = env.ee_pose()
+    target = start.copy()
+    target[:3] += [0.02, 0.015, -0.02]
+    for _ in range(45):
+        env.step(target)
+    reached = env.ee_pose()[:3]
+    assert np.linalg.norm(reached - target[:3]) < 0.005, (reached, target[:3])
+
+
+def test_domain_randomization_changes_images_reproducibly():
+    plain = make()
+    randomized = make(domain_randomization={"lighting": True, "colors": True, "camera_jitter": 0.01})
+    base = plain.reset(seed=0)[0]["pixels"]["front"]
+    a = randomized.reset(seed=0)[0]["pixels"]["front"]
+    b = randomized.reset(seed=0)[0]["pixels"]["front"]
+    c = randomized.reset(seed=1)[0]["pixels"]["front"]
+    np.testing.assert_array_equal(a, b)
+    assert np.abs(a.astype(int) - base).mean() > 2
+    assert np.abs(a.astype(int) - c).mean() > 1
+
+
+def test_scene_description_is_a_tree_of_objects_and_assemblies():
+    env = make("one_leg", obs_type="state")
+    env.reset(seed=0)
+    tree = env.scene_description()
+    assert tree["instruction"] == env.task_description
+    assert {o["name"] for o in tree["objects"]} == {"leg", "tabletop", "fixture"}
+    assert tree["assemblies"] == [{"child": "leg", "parent": "tabletop", "assembled": False}]
+    assert list(tree["robot"]["joints"]) == env.robot.feature_names

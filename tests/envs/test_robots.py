@@ -1,0 +1,68 @@
+import mujoco
+import numpy as np
+import pytest
+
+from lerobot_juicer.envs.robot_catalog import ROBOTS, get_robot
+from lerobot_juicer.envs.robots import JointUnits, build_robot_spec
+
+
+def _compiled(robot):
+    spec = build_robot_spec(robot)
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[1, 1, 0.1])
+    model = spec.compile()
+    return model, mujoco.MjData(model)
+
+
+def _joint_values(model, data, robot):
+    return np.array([data.qpos[model.joint(n).qposadr[0]] for n in robot.motor_names])
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_robot_compiles_and_holds_home_without_warnings(name):
+    robot = ROBOTS[name]
+    model, data = _compiled(robot)
+    home = robot.to_sim(np.array(robot.home))
+    data.qpos[[model.joint(n).qposadr[0] for n in robot.motor_names]] = home
+    data.ctrl[:] = home
+    for _ in range(int(1.0 / model.opt.timestep)):
+        mujoco.mj_step(model, data)
+    assert all(w.number == 0 for w in data.warning), [w.number for w in data.warning]
+    np.testing.assert_allclose(_joint_values(model, data, robot)[:-1], home[:-1], atol=np.deg2rad(1.0))
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_position_actuators_track_a_step_without_oscillation(name):
+    robot = ROBOTS[name]
+    model, data = _compiled(robot)
+    start = robot.to_sim(np.array(robot.home))
+    data.qpos[[model.joint(n).qposadr[0] for n in robot.motor_names]] = start
+    target = start.copy()
+    target[0] += np.deg2rad(20)  # pan: moves the whole arm, no contact possible
+    data.ctrl[:] = target
+    trace = []
+    for _ in range(int(1.5 / model.opt.timestep)):
+        mujoco.mj_step(model, data)
+        trace.append(_joint_values(model, data, robot)[0])
+    trace = np.rad2deg(np.array(trace) - start[0])
+    assert abs(trace[-1] - 20) < 0.5, f"final pan {trace[-1]:.2f}° for a 20° step"
+    assert trace.max() < 20 + 1.0, f"overshoot to {trace.max():.2f}°"
+
+
+def test_units_match_lerobot_followers():
+    so100, koch = get_robot("so100"), get_robot("koch")
+    assert so100.feature_names == [
+        "shoulder_pan.pos", "shoulder_lift.pos", "elbow_flex.pos", "wrist_flex.pos", "wrist_roll.pos", "gripper.pos",
+    ]
+    assert so100.units is JointUnits.DEGREES and koch.units is JointUnits.RANGE_M100_100
+    # Gripper 0–100 spans the jaw range; degrees are degrees; koch's ±100 spans each joint's range.
+    np.testing.assert_allclose(so100.real_ranges[-1], [0, 100])
+    np.testing.assert_allclose(so100.real_ranges[1], [-100, 100])
+    np.testing.assert_allclose(koch.real_ranges[:-1], [[-100, 100]] * 5)
+    for robot in ROBOTS.values():
+        real = np.array(robot.home, float)
+        np.testing.assert_allclose(robot.to_real(robot.to_sim(real)), real, atol=1e-9)
+
+
+def test_unknown_robot_lists_choices():
+    with pytest.raises(ValueError, match="so100, so101, koch, panda"):
+        get_robot("ur10")
