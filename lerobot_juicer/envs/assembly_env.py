@@ -43,7 +43,9 @@ def _choice(enum: type[StrEnum], value: str, what: str) -> StrEnum:
     try:
         return enum(value)
     except ValueError:
-        raise ValueError(f"unknown {what} {value!r}; choose one of: {', '.join(e.value for e in enum)}") from None
+        raise ValueError(
+            f"unknown {what} {value!r}; choose one of: {', '.join(e.value for e in enum)}"
+        ) from None
 
 
 class JuicerAssemblyEnv(gym.Env):
@@ -70,7 +72,9 @@ class JuicerAssemblyEnv(gym.Env):
         self.action_mode = _choice(ActionSpace, action_space, "action space")
         self.obs_type = _choice(ObsType, obs_type, "obs_type")
         self.randomness = _choice(Randomness, randomness, "randomness level")
-        self.options = SceneOptions(image_size=tuple(image_size), shadows=shadows, reflections=reflections, fps=fps)
+        self.options = SceneOptions(
+            image_size=tuple(image_size), shadows=shadows, reflections=reflections, fps=fps
+        )
         self.render_mode = render_mode
         self.terminate_on_success = terminate_on_success
         self.metadata = {**self.metadata, "render_fps": fps}
@@ -87,7 +91,10 @@ class JuicerAssemblyEnv(gym.Env):
         names = [ROBOT_PREFIX + n for n in self.robot.motor_names]
         self._qadr = np.array([self.model.joint(n).qposadr[0] for n in names])
         self._act = np.array([self.model.actuator(n).id for n in names])
-        self._camera_ids = {"front": self.model.camera("front").id, "wrist": self.model.camera(ROBOT_PREFIX + "wrist").id}
+        self._camera_ids = {
+            "front": self.model.camera("front").id,
+            "wrist": self.model.camera(ROBOT_PREFIX + "wrist").id,
+        }
         self._renderer: mujoco.Renderer | None = None  # created on first render, in the process that renders
         self._ik = None
         self._warned_bad_action = False
@@ -108,11 +115,11 @@ class JuicerAssemblyEnv(gym.Env):
         }
         if self.obs_type is not ObsType.STATE:
             h, w = self.options.image_size
-            obs["pixels"] = gym.spaces.Dict(
-                {c: gym.spaces.Box(0, 255, (h, w, 3), np.uint8) for c in CAMERAS}
-            )
+            obs["pixels"] = gym.spaces.Dict({c: gym.spaces.Box(0, 255, (h, w, 3), np.uint8) for c in CAMERAS})
         if self.obs_type is not ObsType.PIXELS_AGENT_POS:
-            obs["environment_state"] = gym.spaces.Box(-np.inf, np.inf, (7 * len(self.task_impl.parts),), np.float64)
+            obs["environment_state"] = gym.spaces.Box(
+                -np.inf, np.inf, (7 * len(self.task_impl.parts),), np.float64
+            )
         self.observation_space = gym.spaces.Dict(obs)
 
     # ------------------------------------------------------------------ gym API
@@ -126,7 +133,9 @@ class JuicerAssemblyEnv(gym.Env):
         self.data.qpos[self._qadr] = home
         self.data.ctrl[self._act] = home
         self._mirror_gripper()
-        for part, (pos, quat) in self.task_impl.initial_poses(self.robot, self.np_random, self.randomness).items():
+        for part, (pos, quat) in self.task_impl.initial_poses(
+            self.robot, self.np_random, self.randomness
+        ).items():
             self._place(part, pos, quat)
         mujoco.mj_forward(self.model, self.data)
         return self._observation(), self._info()
@@ -202,17 +211,30 @@ class JuicerAssemblyEnv(gym.Env):
         parts = []
         for p in self.task_impl.parts:
             pos, quat = body_pose(self.model, self.data, p.name)
-            parts.append({"name": p.name, "kind": p.kind, "movable": p.movable, "position": pos.round(4).tolist(),
-                          "quaternion": quat.round(4).tolist(), "joints": list(p.joints)})
+            parts.append(
+                {
+                    "name": p.name,
+                    "kind": p.kind,
+                    "movable": p.movable,
+                    "position": pos.round(4).tolist(),
+                    "quaternion": quat.round(4).tolist(),
+                    "joints": list(p.joints),
+                }
+            )
         return {
             "task": self.task,
             "instruction": self.task_description,
-            "robot": {"name": self.robot.name, "joints": dict(zip(self.robot.feature_names,
-                                                                   self.joint_positions().round(2).tolist(),
-                                                                   strict=True))},
+            "robot": {
+                "name": self.robot.name,
+                "joints": dict(
+                    zip(self.robot.feature_names, self.joint_positions().round(2).tolist(), strict=True)
+                ),
+            },
             "objects": parts,
-            "assemblies": [{"child": a.child, "parent": a.parent, "assembled": ok}
-                           for a, ok in zip(self.task_impl.assemblies, assembled, strict=True)],
+            "assemblies": [
+                {"child": a.child, "parent": a.parent, "assembled": ok}
+                for a, ok in zip(self.task_impl.assemblies, assembled, strict=True)
+            ],
         }
 
     def _place(self, part: str, pos: np.ndarray, quat: np.ndarray) -> None:
@@ -234,13 +256,18 @@ class JuicerAssemblyEnv(gym.Env):
         """Sanitise (NaN → hold, out of range → clip, warn once) and convert to actuator targets."""
         expected = self.action_space.shape
         if action.shape != expected:
-            raise ValueError(f"action has shape {action.shape}, expected {expected} for action_space={self.action_mode}")
+            raise ValueError(
+                f"action has shape {action.shape}, expected {expected} for action_space={self.action_mode}"
+            )
         bad = ~np.isfinite(action)
         low, high = self.action_space.low.astype(np.float64), self.action_space.high.astype(np.float64)
         out_of_range = (action < low) | (action > high)
         if (bad.any() or out_of_range.any()) and not self._warned_bad_action:
-            logger.warning("action %s has non-finite or out-of-range values; clipping to the actuator ranges "
-                           "(further warnings suppressed)", np.round(action, 3).tolist())
+            logger.warning(
+                "action %s has non-finite or out-of-range values; clipping to the actuator ranges "
+                "(further warnings suppressed)",
+                np.round(action, 3).tolist(),
+            )
             self._warned_bad_action = True
         if self.action_mode is ActionSpace.JOINT:
             held = self.robot.to_real(self.data.ctrl[self._act])
@@ -282,13 +309,17 @@ class JuicerAssemblyEnv(gym.Env):
         for _ in range(n_steps):
             mujoco.mj_step(self.model, self.data)
             if self._instability_count() != before or not np.isfinite(self.data.qacc).all():
-                self._failure = f"simulation unstable at t={self.data.time:.3f}s (bad positions/velocities/accelerations)"
+                self._failure = (
+                    f"simulation unstable at t={self.data.time:.3f}s (bad positions/velocities/accelerations)"
+                )
                 logger.warning("%s: %s; ending the episode", self.task, self._failure)
                 break
 
     def _instability_count(self) -> int:
         w = mujoco.mjtWarning
-        return sum(self.data.warning[k].number for k in (w.mjWARN_BADQPOS, w.mjWARN_BADQVEL, w.mjWARN_BADQACC))
+        return sum(
+            self.data.warning[k].number for k in (w.mjWARN_BADQPOS, w.mjWARN_BADQVEL, w.mjWARN_BADQACC)
+        )
 
     def _observation(self) -> dict[str, Any]:
         obs: dict[str, Any] = {"agent_pos": self.joint_positions()}

@@ -20,7 +20,18 @@ from lerobot_juicer.envs.tasks import get_task_class
 
 OBS_TYPES = ("pixels_agent_pos", "state", "pixels_agent_pos_environment_state")
 ACTION_SPACES = ("joint", "ee")
-EE_ACTION_NAMES = ["x", "y", "z", "rot6d_0", "rot6d_1", "rot6d_2", "rot6d_3", "rot6d_4", "rot6d_5", "gripper.pos"]
+EE_ACTION_NAMES = [
+    "x",
+    "y",
+    "z",
+    "rot6d_0",
+    "rot6d_1",
+    "rot6d_2",
+    "rot6d_3",
+    "rot6d_4",
+    "rot6d_5",
+    "gripper.pos",
+]
 
 
 @EnvConfig.register_subclass("juicer_assembly")
@@ -57,7 +68,9 @@ class JuicerAssemblyEnvConfig(EnvConfig):
         get_task_class(self.task)  # unknown names fail here, listing the valid ones
         robot = get_robot(self.robot)
         if self.action_space not in ACTION_SPACES:
-            raise ValueError(f"unknown action_space {self.action_space!r}; choose one of: {', '.join(ACTION_SPACES)}")
+            raise ValueError(
+                f"unknown action_space {self.action_space!r}; choose one of: {', '.join(ACTION_SPACES)}"
+            )
         if self.obs_type not in OBS_TYPES:
             raise ValueError(f"unknown obs_type {self.obs_type!r}; choose one of: {', '.join(OBS_TYPES)}")
         if self.observation_height <= 0 or self.observation_width <= 0:
@@ -127,6 +140,7 @@ class JuicerAssemblyEnvConfig(EnvConfig):
                     "dtype": "video" if use_video else "image",
                     "shape": (self.observation_height, self.observation_width, 3),
                     "names": ["height", "width", "channels"],
+                    "info": {"is_depth_map": False},
                 }
         if self.obs_type != "pixels_agent_pos":
             parts = get_task_class(self.task).parts

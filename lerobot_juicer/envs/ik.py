@@ -37,8 +37,9 @@ class EndEffectorIK:
         n_arm = len(robot.joints)
         if orientation_cost is None:  # a 5-DoF wrist cannot hold every orientation: let position win
             orientation_cost = 0.5 if n_arm >= 6 else 0.1
-        self.frame_task = mink.FrameTask("tcp", "site", position_cost=1.0, orientation_cost=orientation_cost,
-                                         lm_damping=1e-3)
+        self.frame_task = mink.FrameTask(
+            "tcp", "site", position_cost=1.0, orientation_cost=orientation_cost, lm_damping=1e-3
+        )
         self.posture_task = mink.PostureTask(self.model, cost=1e-3)
         self.limits = [mink.ConfigurationLimit(self.model)]
         self.iterations = iterations
@@ -56,8 +57,14 @@ class EndEffectorIK:
         self.frame_task.set_target(target)
         dt = 0.05
         for _ in range(self.iterations):
-            vel = mink.solve_ik(self.configuration, [self.frame_task, self.posture_task], dt, solver="daqp",
-                                damping=1e-4, limits=self.limits)
+            vel = mink.solve_ik(
+                self.configuration,
+                [self.frame_task, self.posture_task],
+                dt,
+                solver="daqp",
+                damping=1e-4,
+                limits=self.limits,
+            )
             self.configuration.integrate_inplace(vel, dt)
             err = self.frame_task.compute_error(self.configuration)
             if np.linalg.norm(err[:3]) < 5e-4 and np.linalg.norm(err[3:]) < 5e-3:

@@ -42,7 +42,9 @@ class DomainRandomizer:
             m.light_diffuse[:] = np.clip(self._light_diffuse * rng.uniform(0.6, 1.4, (m.nlight, 1)), 0, 1)
             m.light_pos[:] = self._light_pos + rng.normal(0, 0.1, self._light_pos.shape)
         if c.colors:
-            m.geom_rgba[:, :3] = np.clip(self._geom_rgba[:, :3] + rng.uniform(-0.15, 0.15, (m.ngeom, 3)), 0, 1)
+            m.geom_rgba[:, :3] = np.clip(
+                self._geom_rgba[:, :3] + rng.uniform(-0.15, 0.15, (m.ngeom, 3)), 0, 1
+            )
             m.mat_rgba[:, :3] = np.clip(self._mat_rgba[:, :3] + rng.uniform(-0.15, 0.15, (m.nmat, 3)), 0, 1)
         if c.camera_jitter > 0:
             m.cam_pos[:] = self._cam_pos + rng.normal(0, c.camera_jitter, self._cam_pos.shape)

@@ -35,19 +35,27 @@ SO_AXES = [(0, 0, 1), (0, 1, 0), (0, 1, 0), (0, 1, 0), (1, 0, 0)]
 SO_HOME_DEG = (0.0, -5.0, -5.0, 85.0, 0.0, 30.0)
 
 
-def _so_arm(name: str, anchors: list[tuple[float, float, float]], palm: float, finger: float, **kw) -> RobotSpec:
+def _so_arm(
+    name: str, anchors: list[tuple[float, float, float]], palm: float, finger: float, **kw
+) -> RobotSpec:
     joints = tuple(
         ArmJoint(m, a, ax, lim, mass=ms)
-        for m, a, ax, lim, ms in zip(SO_MOTORS, anchors, SO_AXES, SO_LIMITS_DEG, (0.12, 0.16, 0.15, 0.07, 0.09),
-                                     strict=True)
+        for m, a, ax, lim, ms in zip(
+            SO_MOTORS, anchors, SO_AXES, SO_LIMITS_DEG, (0.12, 0.16, 0.15, 0.07, 0.09), strict=True
+        )
     )
     return RobotSpec(
         name=name,
         lerobot_robot_type=f"{name}_follower",
         joints=joints,
         gripper=GripperSpec(
-            kind=GripperKind.JAW, approach=(1, 0, 0), closing=(0, 1, 0), palm_offset=palm, finger_length=finger,
-            q_range=(-4.0, 100.0), force_limit=2.0,
+            kind=GripperKind.JAW,
+            approach=(1, 0, 0),
+            closing=(0, 1, 0),
+            palm_offset=palm,
+            finger_length=finger,
+            q_range=(-4.0, 100.0),
+            force_limit=2.0,
         ),
         units=JointUnits.DEGREES,
         home=SO_HOME_DEG,
@@ -91,8 +99,13 @@ KOCH = RobotSpec(
         )
     ),
     gripper=GripperSpec(
-        kind=GripperKind.JAW, approach=(1, 0, 0), closing=(0, 1, 0), palm_offset=0.025, finger_length=0.055,
-        q_range=(-4.0, 90.0), force_limit=1.0,
+        kind=GripperKind.JAW,
+        approach=(1, 0, 0),
+        closing=(0, 1, 0),
+        palm_offset=0.025,
+        finger_length=0.055,
+        q_range=(-4.0, 90.0),
+        force_limit=1.0,
     ),
     units=JointUnits.RANGE_M100_100,
     home=(0.0, 10.0, -30.0, 90.0, 0.0, 30.0),  # ±100 units: fractions of each joint's half range

@@ -251,8 +251,12 @@ def build_robot_spec(robot: RobotSpec) -> mujoco.MjSpec:
                 mass=joint.mass,
             )
         else:
-            body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[joint.link_radius, 0, 0], material="body",
-                          mass=joint.mass)
+            body.add_geom(
+                type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                size=[joint.link_radius, 0, 0],
+                material="body",
+                mass=joint.mass,
+            )
         act = spec.add_actuator(name=joint.name, target=joint.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         act.set_to_position(kp=robot.kp, dampratio=1.0)
         act.ctrlrange = list(ranges[i])
@@ -277,16 +281,16 @@ def _add_gripper(spec: mujoco.MjSpec, wrist: mujoco.MjsBody, robot: RobotSpec, q
     palm = approach * g.palm_offset
     half_pad = [g.finger_length / 2, g.finger_thickness / 2, g.finger_width / 2]
     finger_quat = _quat_from_frame(approach, normal)  # finger box: x along approach, y along closing
-    pad_kwargs = dict(
-        type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=half_pad,
-        quat=list(finger_quat),
-        friction=[1.5, 0.01, 0.001],
-        condim=4,
-        solref=[0.005, 1.0],
-        priority=1,
-        material="dark",
-    )
+    pad_kwargs = {
+        "type": mujoco.mjtGeom.mjGEOM_BOX,
+        "size": half_pad,
+        "quat": list(finger_quat),
+        "friction": [1.5, 0.01, 0.001],
+        "condim": 4,
+        "solref": [0.005, 1.0],
+        "priority": 1,
+        "material": "dark",
+    }
     wrist.add_geom(
         type=mujoco.mjtGeom.mjGEOM_BOX,
         size=[0.008, g.closed_gap / 2 + g.finger_thickness + 0.012, g.finger_width / 2],
@@ -299,21 +303,41 @@ def _add_gripper(spec: mujoco.MjSpec, wrist: mujoco.MjsBody, robot: RobotSpec, q
     finger_mid = palm + approach * (g.finger_length / 2)
     tcp = palm + approach * (0.6 * g.finger_length)
     if g.kind is GripperKind.JAW:
-        wrist.add_geom(name="fixed_jaw", pos=list(finger_mid - closing * offset), mass=g.mass / 2, **pad_kwargs)
+        wrist.add_geom(
+            name="fixed_jaw", pos=list(finger_mid - closing * offset), mass=g.mass / 2, **pad_kwargs
+        )
         jaw = wrist.add_body(name="moving_jaw", pos=list(palm + closing * offset), gravcomp=1.0)
-        jaw.add_joint(name=GRIPPER_JOINT, type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(normal),
-                      range=list(q_range), armature=0.002, damping=0.02)
-        jaw.add_geom(name="moving_jaw", pos=list(approach * (g.finger_length / 2)), mass=g.mass / 2, **pad_kwargs)
+        jaw.add_joint(
+            name=GRIPPER_JOINT,
+            type=mujoco.mjtJoint.mjJNT_HINGE,
+            axis=list(normal),
+            range=list(q_range),
+            armature=0.002,
+            damping=0.02,
+        )
+        jaw.add_geom(
+            name="moving_jaw", pos=list(approach * (g.finger_length / 2)), mass=g.mass / 2, **pad_kwargs
+        )
         act = spec.add_actuator(name=GRIPPER_JOINT, target=GRIPPER_JOINT, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         act.set_to_position(kp=g.force_limit / 0.3, dampratio=1.0)
     else:
         for side, sign in (("left", -1.0), ("right", 1.0)):
             finger = wrist.add_body(name=f"{side}_finger", pos=list(palm), gravcomp=1.0)
             joint_name = GRIPPER_JOINT if side == "right" else "gripper_mirror"
-            finger.add_joint(name=joint_name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=list(closing * sign),
-                             range=list(q_range), armature=0.01, damping=1.0)
-            finger.add_geom(name=f"{side}_finger", pos=list(approach * (g.finger_length / 2) + closing * sign
-                                                           * offset), mass=g.mass / 2, **pad_kwargs)
+            finger.add_joint(
+                name=joint_name,
+                type=mujoco.mjtJoint.mjJNT_SLIDE,
+                axis=list(closing * sign),
+                range=list(q_range),
+                armature=0.01,
+                damping=1.0,
+            )
+            finger.add_geom(
+                name=f"{side}_finger",
+                pos=list(approach * (g.finger_length / 2) + closing * sign * offset),
+                mass=g.mass / 2,
+                **pad_kwargs,
+            )
         eq = spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1="gripper_mirror", name2=GRIPPER_JOINT)
         eq.data[:5] = [0, 1, 0, 0, 0]
         act = spec.add_actuator(name=GRIPPER_JOINT, target=GRIPPER_JOINT, trntype=mujoco.mjtTrn.mjTRN_JOINT)
@@ -323,8 +347,9 @@ def _add_gripper(spec: mujoco.MjSpec, wrist: mujoco.MjsBody, robot: RobotSpec, q
     act.forcelimited = True
 
     tcp_quat = _quat_from_frame(closing, approach)
-    wrist.add_site(name="tcp", pos=list(tcp), quat=list(tcp_quat), size=[0.004, 0, 0], rgba=[1, 0, 0, 0.4],
-                   group=4)
+    wrist.add_site(
+        name="tcp", pos=list(tcp), quat=list(tcp_quat), size=[0.004, 0, 0], rgba=[1, 0, 0, 0.4], group=4
+    )
     cam_offset, fovy = robot.wrist_camera
     rot = np.column_stack([closing, np.cross(approach, closing), approach])  # tcp frame axes in body frame
     eye = tcp + rot @ np.asarray(cam_offset, float)

@@ -69,8 +69,13 @@ def build_scene(robot: RobotSpec, task: AssemblyTask, options: SceneOptions) -> 
     spec.visual.headlight.diffuse = [0.4, 0.4, 0.4]
 
     grid = spec.add_texture(
-        name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-        width=256, height=256, rgb1=[0.72, 0.66, 0.58], rgb2=[0.66, 0.6, 0.52],
+        name="grid",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        width=256,
+        height=256,
+        rgb1=[0.72, 0.66, 0.58],
+        rgb2=[0.66, 0.6, 0.52],
     )
     del grid
     table = spec.add_material(name="table", reflectance=0.2 if options.reflections else 0.0)
@@ -78,17 +83,23 @@ def build_scene(robot: RobotSpec, task: AssemblyTask, options: SceneOptions) -> 
     table.texrepeat = [8, 8]
     size = 1.5 * robot.reach
     spec.worldbody.add_geom(
-        name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[size, size, 0.05], material="table",
+        name="table",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[size, size, 0.05],
+        material="table",
         friction=[1.0, 0.005, 0.0001],
     )
     spec.worldbody.add_light(
-        name="key", pos=[robot.workspace_center[0], -0.5 * size, 1.5 * size],
+        name="key",
+        pos=[robot.workspace_center[0], -0.5 * size, 1.5 * size],
         dir=list(-np.array([0, -0.5, 1.5]) / np.linalg.norm([0, -0.5, 1.5])),
-        diffuse=[0.7, 0.7, 0.7], castshadow=options.shadows,
+        diffuse=[0.7, 0.7, 0.7],
+        castshadow=options.shadows,
     )
     eye, target = front_camera_pose(robot)
-    spec.worldbody.add_camera(name="front", pos=list(eye), quat=list(look_at_quat(eye, target, [0, 0, 1])),
-                              fovy=55)
+    spec.worldbody.add_camera(
+        name="front", pos=list(eye), quat=list(look_at_quat(eye, target, [0, 0, 1])), fovy=55
+    )
 
     frame = spec.worldbody.add_frame(name="robot_mount")
     spec.attach(build_robot_spec(robot), prefix=ROBOT_PREFIX, frame=frame)

@@ -161,8 +161,13 @@ def test_instability_ends_the_episode_with_a_reason():
 
 @pytest.mark.parametrize(
     "kwargs, match",
-    [({"task": "two_legs"}, "one_leg"), ({"robot": "ur10"}, "so100"), ({"action_space": "torque"}, "joint, ee"),
-     ({"obs_type": "depth"}, "pixels_agent_pos"), ({"randomness": "extreme"}, "low, med, high")],
+    [
+        ({"task": "two_legs"}, "one_leg"),
+        ({"robot": "ur10"}, "so100"),
+        ({"action_space": "torque"}, "joint, ee"),
+        ({"obs_type": "depth"}, "pixels_agent_pos"),
+        ({"randomness": "extreme"}, "low, med, high"),
+    ],
 )
 def test_unknown_names_list_the_choices(kwargs, match):
     with pytest.raises(ValueError, match=match):

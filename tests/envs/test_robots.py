@@ -51,7 +51,12 @@ def test_position_actuators_track_a_step_without_oscillation(name):
 def test_units_match_lerobot_followers():
     so100, koch = get_robot("so100"), get_robot("koch")
     assert so100.feature_names == [
-        "shoulder_pan.pos", "shoulder_lift.pos", "elbow_flex.pos", "wrist_flex.pos", "wrist_roll.pos", "gripper.pos",
+        "shoulder_pan.pos",
+        "shoulder_lift.pos",
+        "elbow_flex.pos",
+        "wrist_flex.pos",
+        "wrist_roll.pos",
+        "gripper.pos",
     ]
     assert so100.units is JointUnits.DEGREES and koch.units is JointUnits.RANGE_M100_100
     # Gripper 0–100 spans the jaw range; degrees are degrees; koch's ±100 spans each joint's range.

@@ -24,13 +24,27 @@ def add_part_body(parent: mujoco.MjsBody, name: str, movable: bool) -> mujoco.Mj
     return body
 
 
-def add_box(body: mujoco.MjsBody, half: tuple, pos=(0, 0, 0), quat=(1, 0, 0, 0), rgba=None, mass=None,
-            name: str | None = None) -> mujoco.MjsGeom:
+def add_box(
+    body: mujoco.MjsBody,
+    half: tuple,
+    pos=(0, 0, 0),
+    quat=(1, 0, 0, 0),
+    rgba=None,
+    mass=None,
+    name: str | None = None,
+) -> mujoco.MjsGeom:
     import mujoco
 
     kwargs = {"name": name} if name else {}
-    geom = body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half), pos=list(pos), quat=list(quat),
-                         friction=PART_FRICTION, condim=4, **kwargs)
+    geom = body.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=list(half),
+        pos=list(pos),
+        quat=list(quat),
+        friction=PART_FRICTION,
+        condim=4,
+        **kwargs,
+    )
     if rgba is not None:
         geom.rgba = list(rgba)
     if mass is not None:
@@ -38,20 +52,45 @@ def add_box(body: mujoco.MjsBody, half: tuple, pos=(0, 0, 0), quat=(1, 0, 0, 0),
     return geom
 
 
-def add_square_socket(body: mujoco.MjsBody, center, inner_half: float, wall: float, height: float, rgba,
-                      mass: float | None = None) -> None:
+def add_square_socket(
+    body: mujoco.MjsBody,
+    center,
+    inner_half: float,
+    wall: float,
+    height: float,
+    rgba,
+    mass: float | None = None,
+) -> None:
     """Four walls around a square hole of side 2·inner_half, standing on `center` (its floor level)."""
     cx, cy, cz = center
     outer = inner_half + wall
     for sign in (-1, 1):
-        add_box(body, (outer, wall / 2, height / 2), (cx, cy + sign * (inner_half + wall / 2), cz + height / 2),
-                rgba=rgba, mass=mass)
-        add_box(body, (wall / 2, inner_half, height / 2), (cx + sign * (inner_half + wall / 2), cy, cz + height / 2),
-                rgba=rgba, mass=mass)
+        add_box(
+            body,
+            (outer, wall / 2, height / 2),
+            (cx, cy + sign * (inner_half + wall / 2), cz + height / 2),
+            rgba=rgba,
+            mass=mass,
+        )
+        add_box(
+            body,
+            (wall / 2, inner_half, height / 2),
+            (cx + sign * (inner_half + wall / 2), cy, cz + height / 2),
+            rgba=rgba,
+            mass=mass,
+        )
 
 
-def add_ring_socket(body: mujoco.MjsBody, center, inner_radius: float, wall: float, height: float, rgba,
-                    segments: int = 12, mass: float | None = None) -> None:
+def add_ring_socket(
+    body: mujoco.MjsBody,
+    center,
+    inner_radius: float,
+    wall: float,
+    height: float,
+    rgba,
+    segments: int = 12,
+    mass: float | None = None,
+) -> None:
     """A ring of `segments` boxes whose inner faces are tangent to a circle of `inner_radius`.
 
     The boxes overlap at their corners so that a cylinder cannot slip between them.
@@ -62,5 +101,11 @@ def add_ring_socket(body: mujoco.MjsBody, center, inner_radius: float, wall: flo
     for k in range(segments):
         a = 2 * np.pi * k / segments
         quat = (np.cos(a / 2), 0.0, 0.0, np.sin(a / 2))
-        add_box(body, (wall / 2, half_chord, height / 2),
-                (cx + r_mid * np.cos(a), cy + r_mid * np.sin(a), cz + height / 2), quat=quat, rgba=rgba, mass=mass)
+        add_box(
+            body,
+            (wall / 2, half_chord, height / 2),
+            (cx + r_mid * np.cos(a), cy + r_mid * np.sin(a), cz + height / 2),
+            quat=quat,
+            rgba=rgba,
+            mass=mass,
+        )

@@ -51,16 +51,40 @@ class OneLeg(AssemblyTask):
         import mujoco
 
         leg = add_part_body(spec.worldbody, "leg", movable=True)
-        leg.add_geom(name="leg", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[LEG_RADIUS, LEG_HALF_LENGTH, 0],
-                     rgba=list(WOOD), mass=0.02, friction=PART_FRICTION, condim=4)
+        leg.add_geom(
+            name="leg",
+            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            size=[LEG_RADIUS, LEG_HALF_LENGTH, 0],
+            rgba=list(WOOD),
+            mass=0.02,
+            friction=PART_FRICTION,
+            condim=4,
+        )
         top = add_part_body(spec.worldbody, "tabletop", movable=True)
         add_box(top, TOP_HALF, rgba=(0.85, 0.72, 0.55, 1), mass=0.15, name="tabletop")
-        add_ring_socket(top, (*SOCKET_AT, TOP_HALF[2]), LEG_RADIUS + self.clearance / 2, SOCKET_WALL,
-                        SOCKET_HEIGHT, rgba=(0.4, 0.3, 0.25, 1), mass=0.002)
+        add_ring_socket(
+            top,
+            (*SOCKET_AT, TOP_HALF[2]),
+            LEG_RADIUS + self.clearance / 2,
+            SOCKET_WALL,
+            SOCKET_HEIGHT,
+            rgba=(0.4, 0.3, 0.25, 1),
+            mass=0.002,
+        )
         fixture = add_part_body(spec.worldbody, "fixture", movable=False)
         # Two low walls behind and beside the tabletop's resting place (the fixture body sits at its corner).
-        add_box(fixture, (TOP_HALF[0] + 0.01, 0.005, 0.01), (0, TOP_HALF[1] + 0.006, 0.01), rgba=(0.3, 0.3, 0.35, 1))
-        add_box(fixture, (0.005, TOP_HALF[1] + 0.01, 0.01), (-TOP_HALF[0] - 0.006, 0, 0.01), rgba=(0.3, 0.3, 0.35, 1))
+        add_box(
+            fixture,
+            (TOP_HALF[0] + 0.01, 0.005, 0.01),
+            (0, TOP_HALF[1] + 0.006, 0.01),
+            rgba=(0.3, 0.3, 0.35, 1),
+        )
+        add_box(
+            fixture,
+            (0.005, TOP_HALF[1] + 0.01, 0.01),
+            (-TOP_HALF[0] - 0.006, 0, 0.01),
+            rgba=(0.3, 0.3, 0.35, 1),
+        )
 
     def initial_poses(self, robot: RobotSpec, rng: np.random.Generator, randomness: Randomness):
         c = np.array([*robot.workspace_center, 0.0])

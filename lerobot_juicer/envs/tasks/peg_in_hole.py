@@ -39,8 +39,9 @@ class PegInHole(AssemblyTask):
         peg = add_part_body(spec.worldbody, "peg", movable=True)
         add_box(peg, PEG_HALF, rgba=(0.85, 0.2, 0.2, 1), mass=0.02, name="peg")
         block = add_part_body(spec.worldbody, "hole_block", movable=False)
-        add_square_socket(block, (0, 0, 0), PEG_HALF[0] + self.clearance / 2, WALL, HOLE_DEPTH,
-                          rgba=(0.25, 0.4, 0.8, 1))
+        add_square_socket(
+            block, (0, 0, 0), PEG_HALF[0] + self.clearance / 2, WALL, HOLE_DEPTH, rgba=(0.25, 0.4, 0.8, 1)
+        )
 
     def initial_poses(self, robot: RobotSpec, rng: np.random.Generator, randomness: Randomness):
         c = np.array([*robot.workspace_center, 0.0])
