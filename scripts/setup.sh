@@ -36,18 +36,24 @@ fi
 stamp=.venv/.juicer-installed
 if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
   echo "==> installing lerobot_policy_juicer and its dependencies (first time: a few minutes)"
-  .venv/bin/python -m pip install -q --upgrade pip
-  .venv/bin/python -m pip install -q -e ".[test]"
+  # (pip's notices about unreachable extra indexes are filtered out; real errors still fail the script)
+  .venv/bin/python -m pip install -q --upgrade pip 2> >(grep -v "^WARNING: Location" >&2)
+  .venv/bin/python -m pip install -q -e ".[test]" 2> >(grep -vE "^WARNING: Location|BuildBackendWarning|^\s*!!|^\s*\*+$|^\s*$" >&2)
   touch "$stamp"
 fi
 
-# Headless rendering: MuJoCo's EGL back end needs libEGL plus Mesa's software driver on a GPU-less machine.
-if ! ldconfig -p | grep -q "libEGL_mesa.so.0" || ! ldconfig -p | grep -q "libEGL.so.1"; then
+# System libraries: headless rendering (MuJoCo's EGL back end with Mesa's software driver on a GPU-less
+# machine) and FFmpeg's libraries, which torchcodec needs to decode dataset videos (else LeRobot falls
+# back to PyAV with a long warning).
+missing=()
+{ ldconfig -p | grep -q "libEGL_mesa.so.0" && ldconfig -p | grep -q "libEGL.so.1"; } || missing+=(libegl1 libegl-mesa0 libgl1-mesa-dri libgles2)
+ldconfig -p | grep -q "libavcodec.so" || missing+=(ffmpeg)
+if [ ${#missing[@]} -gt 0 ]; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
-    echo "==> installing EGL/Mesa libraries for headless rendering"
-    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 >/dev/null
+    echo "==> installing system libraries: ${missing[*]}"
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}" >/dev/null
   else
-    echo "warning: libEGL/Mesa not found; install libegl1 libegl-mesa0 libgl1-mesa-dri (or set MUJOCO_GL=osmesa with libosmesa6)" >&2
+    echo "warning: missing system libraries ${missing[*]}; install them with your package manager" >&2
   fi
 fi
 echo "==> set-up done (python: $(.venv/bin/python --version))"

@@ -4,6 +4,13 @@ Importing this package registers the gym ids (`juicer/<Task>-v0`) without import
 points are strings resolved by `gym.make`.
 """
 
-from lerobot_juicer.envs.registration import register_gym_envs
+import os
+import sys
+
+# Headless by default on Linux servers: MuJoCo reads MUJOCO_GL once, when it is first imported.
+if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
+from lerobot_juicer.envs.registration import register_gym_envs  # noqa: E402
 
 register_gym_envs()

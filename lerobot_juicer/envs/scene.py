@@ -45,8 +45,8 @@ def front_camera_pose(robot: RobotSpec) -> tuple[np.ndarray, np.ndarray]:
     """A camera facing the robot across the workspace, scaled to the arm's size."""
     cx, cy = robot.workspace_center
     scale = robot.reach
-    target = np.array([cx, cy, 0.05 * scale / 0.4])
-    eye = np.array([cx + 0.75 * scale, cy, 0.55 * scale])
+    target = np.array([cx - 0.1 * scale, cy, 0.2 * scale])
+    eye = np.array([cx + 0.8 * scale, cy, 0.6 * scale])
     return eye, target
 
 
@@ -98,7 +98,7 @@ def build_scene(robot: RobotSpec, task: AssemblyTask, options: SceneOptions) -> 
     )
     eye, target = front_camera_pose(robot)
     spec.worldbody.add_camera(
-        name="front", pos=list(eye), quat=list(look_at_quat(eye, target, [0, 0, 1])), fovy=55
+        name="front", pos=list(eye), quat=list(look_at_quat(eye, target, [0, 0, 1])), fovy=60
     )
 
     frame = spec.worldbody.add_frame(name="robot_mount")
