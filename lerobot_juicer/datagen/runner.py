@@ -1,0 +1,314 @@
+"""One runner for every generator: seeding, retries, worker processes, progress, resumption, the
+merge into one LeRobotDataset, the dataset card and the Hub push.
+
+A generator only supplies an `EpisodeSource` — a picklable callable `(env, seed) -> Episode` — and
+its name; `juicer-demos`, `juicer-augment` and `juicer-harvest` differ in nothing else.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing as mp
+import queue as queue_lib
+import shutil
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+from tqdm import tqdm
+
+from lerobot_juicer.datagen.episode import Episode, PlanningFailed
+from lerobot_juicer.datagen.hub import push_dataset, write_card
+from lerobot_juicer.datagen.writer import DatasetSpec, WorkDir, merge, provenance_features, write_part
+
+logger = logging.getLogger(__name__)
+
+SEED_STRIDE = 100_003  # retry seeds: far apart, so retries never collide with other episodes' seeds
+
+
+@dataclass
+class GenerationConfig:
+    """Flags every generator shares (`--num_episodes`, `--repo_id`, `--resume`, …)."""
+
+    num_episodes: int = 10
+    num_workers: int = 1
+    # Dataset repo id (`user/name`): the Hub target and, by default, the local folder name.
+    repo_id: str = "local/juicer_demos"
+    # Local dataset folder; defaults to $HF_LEROBOT_HOME/<repo_id>.
+    root: Path | None = None
+    seed: int = 0
+    # Continue an interrupted run: completed episodes are kept, the one in flight is redone.
+    resume: bool = False
+    # Replace an existing dataset folder.
+    overwrite: bool = False
+    push_to_hub: bool = False
+    private: bool = False
+    # Attempts per episode (each with a fresh seed) before it is counted as failed.
+    max_attempts: int = 3
+    # Keep unsuccessful episodes too (they carry `success=false` in the card's counts).
+    keep_failures: bool = False
+
+    def validate(self) -> None:
+        for name in ("num_episodes", "num_workers", "max_attempts"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"--{name} must be a positive integer, got {getattr(self, name)}")
+
+    def dataset_root(self) -> Path:
+        if self.root is not None:
+            return Path(self.root)
+        from lerobot.utils.constants import HF_LEROBOT_HOME
+
+        return Path(HF_LEROBOT_HOME) / self.repo_id
+
+
+class EpisodeSource(Protocol):
+    def __call__(self, env, seed: int) -> Episode: ...
+
+
+@dataclass
+class GenerationReport:
+    root: Path
+    episodes_written: int
+    episodes_failed: int
+    attempts: int
+    successes: int
+    frames: int
+    seconds: float
+    pushed: bool | None = None
+    failure_reasons: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def success_rate(self) -> float:
+        return self.successes / max(self.attempts, 1)
+
+    @property
+    def frames_per_s(self) -> float:
+        return self.frames / max(self.seconds, 1e-9)
+
+
+@dataclass(frozen=True)
+class _WorkerJob:
+    worker_id: int
+    indices: list[int]
+    env_kwargs: dict
+    source: Any
+    spec: DatasetSpec
+    work_root: Path
+    base_seed: int
+    max_attempts: int
+    keep_failures: bool
+
+
+def _run_worker(job: _WorkerJob, events) -> None:
+    """Generate the job's episodes; report each one through `events` (a queue, or a list inline)."""
+    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+
+    work = WorkDir(job.work_root)
+    env = JuicerAssemblyEnv(**job.env_kwargs)
+    for index in job.indices:
+        attempts, reasons = 0, []
+        for attempt in range(job.max_attempts):
+            seed = job.base_seed + index + attempt * SEED_STRIDE
+            attempts += 1
+            start = time.perf_counter()
+            try:
+                episode = job.source(env, seed)
+            except PlanningFailed as e:
+                reasons.append(f"planning failed: {e}")
+                continue
+            elapsed = time.perf_counter() - start
+            if not episode.success:
+                reasons.append(episode.metadata.get("failure_reason", "not successful"))
+            if episode.success or job.keep_failures:
+                meta = {
+                    "seed": seed,
+                    "success": episode.success,
+                    "attempts": attempts,
+                    "frames": len(episode),
+                    "seconds": elapsed,
+                    "source": str(episode.source),
+                    "worker": job.worker_id,
+                    "reasons": reasons,
+                    **{k: v for k, v in episode.metadata.items() if _jsonable(v)},
+                }
+                write_part(job.spec, work, index, episode, meta)
+                events.put(("episode", index, meta))
+                break
+        else:
+            meta = {"attempts": attempts, "reasons": reasons, "worker": job.worker_id}
+            (work.path / "failed").mkdir(exist_ok=True)
+            (work.path / "failed" / f"ep-{index:06d}.json").write_text(json.dumps(meta))
+            events.put(("failed", index, meta))
+    events.put(("worker_done", job.worker_id, {}))
+    env.close()
+
+
+def _jsonable(value) -> bool:
+    try:
+        json.dumps(value)
+        return True
+    except TypeError:
+        return False
+
+
+class _InlineQueue(list):
+    put = list.append
+
+
+def generate(
+    gen: GenerationConfig,
+    env_kwargs: dict,
+    features: dict[str, dict],
+    fps: int,
+    robot_type: str,
+    source: EpisodeSource,
+    generator: str,
+    card_details: dict[str, Any] | None = None,
+    state_size: int | None = None,
+) -> GenerationReport:
+    """Run `source` for `gen.num_episodes` episodes and leave one merged dataset at `gen.dataset_root()`."""
+    gen.validate()
+    root = gen.dataset_root()
+    work = WorkDir(root)
+    work.prepare(resume=gen.resume, overwrite=gen.overwrite)
+    if state_size is None:
+        from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+
+        probe = JuicerAssemblyEnv(**{**env_kwargs, "obs_type": "state"})
+        state_size = probe.state_size
+    spec = DatasetSpec(gen.repo_id, fps, {**features, **provenance_features(state_size)}, robot_type)
+
+    done = work.completed()
+    failed = (
+        {int(p.stem.split("-")[1]) for p in (work.path / "failed").glob("ep-*.json")} if gen.resume else set()
+    )
+    todo = [i for i in range(gen.num_episodes) if i not in done and i not in failed]
+    if done:
+        logger.info("resuming: %d completed episodes kept, %d to go", len(done), len(todo))
+    n_workers = max(1, min(gen.num_workers, len(todo))) if todo else 0
+    jobs = [
+        _WorkerJob(
+            w,
+            todo[w::n_workers],
+            env_kwargs,
+            source,
+            spec,
+            root,
+            gen.seed,
+            gen.max_attempts,
+            gen.keep_failures,
+        )
+        for w in range(n_workers)
+    ]
+    stats = {
+        "attempts": sum(m["attempts"] for m in done.values()),
+        "successes": sum(m["success"] for m in done.values()),
+        "frames": 0,
+        "failed": len(failed),
+        "reasons": {},
+    }
+    start = time.perf_counter()
+    bar = tqdm(total=len(todo), desc=generator, unit="ep")
+
+    def consume(kind: str, meta: dict) -> None:
+        if kind == "worker_done":
+            return
+        stats["attempts"] += meta["attempts"]
+        stats["successes"] += int(meta.get("success", False))
+        stats["frames"] += meta.get("frames", 0)
+        stats["failed"] += kind == "failed"
+        for r in meta.get("reasons", []):
+            stats["reasons"][r] = stats["reasons"].get(r, 0) + 1
+        bar.update(1)
+        bar.set_postfix(
+            success=f"{stats['successes'] / max(stats['attempts'], 1):.0%}",
+            fps=f"{stats['frames'] / (time.perf_counter() - start):.0f}",
+        )
+
+    if n_workers == 1:
+        events = _InlineQueue()
+        _run_worker(jobs[0], events)
+        for kind, _, meta in events:
+            consume(kind, meta)
+    elif n_workers > 1:
+        ctx = mp.get_context("spawn")  # renderers are made in each worker, never inherited through fork
+        events = ctx.Queue()
+        procs = [ctx.Process(target=_run_worker, args=(job, events), daemon=True) for job in jobs]
+        for p in procs:
+            p.start()
+        finished = 0
+        while finished < n_workers:
+            try:
+                kind, _, meta = events.get(timeout=5)
+            except queue_lib.Empty:
+                dead = [p for p in procs if not p.is_alive() and p.exitcode not in (0, None)]
+                if dead:
+                    raise RuntimeError(
+                        f"worker process exited with code {dead[0].exitcode}; completed episodes "
+                        f"are kept under {work.path}, rerun with --resume=true"
+                    ) from None
+                continue
+            finished += kind == "worker_done"
+            consume(kind, meta)
+        for p in procs:
+            p.join()
+    bar.close()
+    seconds = time.perf_counter() - start
+
+    done = work.completed()
+    by_worker: dict[int, list[Path]] = {}
+    for index in sorted(done):
+        by_worker.setdefault(done[index]["worker"], []).append(work.part_dir(index))
+    shards = []
+    for worker, parts in sorted(by_worker.items()):
+        shard = work.shards / f"worker-{worker:02d}"
+        merge(gen.repo_id, parts, shard)
+        shards.append(shard)
+    merge(gen.repo_id, shards, root)
+
+    report = GenerationReport(
+        root=root,
+        episodes_written=len(done),
+        episodes_failed=stats["failed"],
+        attempts=stats["attempts"],
+        successes=stats["successes"],
+        frames=stats["frames"],
+        seconds=seconds,
+        failure_reasons=stats["reasons"],
+    )
+    card = write_card(
+        root,
+        generator=generator,
+        report=report,
+        config={
+            "generation": {k: str(v) if isinstance(v, Path) else v for k, v in asdict(gen).items()},
+            "env": env_kwargs,
+            **(card_details or {}),
+        },
+    )
+    shutil.rmtree(work.path)
+    if gen.push_to_hub:
+        report.pushed = push_dataset(root, gen.repo_id, private=gen.private, card=card)
+    logger.info(
+        "wrote %d episodes (%d frames) to %s; success %.0f%% over %d attempts, %.0f frames/s",
+        report.episodes_written,
+        _count_frames(root),
+        root,
+        100 * report.success_rate,
+        report.attempts,
+        report.frames_per_s,
+    )
+    return report
+
+
+def _count_frames(root: Path) -> int:
+    info = json.loads((root / "meta" / "info.json").read_text())
+    return int(info["total_frames"])
+
+
+def worker_seeds(base_seed: int, index: int, max_attempts: int) -> np.ndarray:
+    """The seeds episode `index` is tried with, in order (documented for reproducing one episode)."""
+    return base_seed + index + SEED_STRIDE * np.arange(max_attempts)

@@ -1,0 +1,159 @@
+"""The shared writer and runner: schema, re-rendering from sim_state, shards, resume, refusals."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from lerobot_juicer.datagen.runner import GenerationConfig, generate
+from lerobot_juicer.datagen.sources import ExpertSource, HoldPoseFactory
+from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
+
+SIZE = 32
+
+
+def _setup(tmp_path, **gen_kwargs):
+    env_cfg = JuicerAssemblyEnvConfig(
+        task="peg_in_hole", robot="so100", observation_height=SIZE, observation_width=SIZE
+    )
+    kwargs = {k: v for k, v in env_cfg.gym_kwargs.items() if k != "max_episode_steps"}
+    kwargs["task"] = env_cfg.task
+    gen = GenerationConfig(repo_id="test/demos", root=tmp_path / "ds", keep_failures=True, **gen_kwargs)
+    return gen, env_cfg, kwargs
+
+
+def _generate(gen, env_cfg, kwargs, steps=8):
+    return generate(
+        gen,
+        kwargs,
+        env_cfg.dataset_features(),
+        env_cfg.fps,
+        "so100_follower",
+        ExpertSource(HoldPoseFactory(steps)),
+        generator="test",
+    )
+
+
+def test_two_episodes_load_in_stock_lerobot_and_sim_state_rerenders_the_frame(tmp_path):
+    gen, env_cfg, kwargs = _setup(tmp_path, num_episodes=2)
+    report = _generate(gen, env_cfg, kwargs)
+    assert report.episodes_written == 2 and report.attempts == 2
+    ds = LeRobotDataset("test/demos", root=tmp_path / "ds")
+    assert ds.num_episodes == 2 and ds.num_frames == 2 * (8 + 5)  # 8 expert steps + 5 settle frames
+    assert set(env_cfg.dataset_features()) <= set(ds.features)
+    assert {"source", "source_episode", "source_frame", "sim_state"} <= set(ds.features)
+    frame = ds[3]
+    assert frame["task"] == "pick up the square peg and insert it into the hole"
+    assert frame["source"] == "scripted"
+
+    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+
+    env = JuicerAssemblyEnv(**kwargs)
+    env.reset(seed=0)
+    image = env.render_state(frame["sim_state"].numpy().astype(np.float64))["front"]
+    stored = (frame["observation.images.front"].permute(1, 2, 0).numpy() * 255).round()
+    # Videos are lossy (h264): the re-render matches the decoded frame up to compression noise.
+    assert np.abs(image.astype(float) - stored).mean() < 4.0
+    other = env.render_state(ds[20]["sim_state"].numpy().astype(np.float64))["front"]  # episode 1: other seed
+    assert np.abs(image.astype(float) - other).mean() > 0.3
+    card = (tmp_path / "ds" / "README.md").read_text()
+    assert "success rate" in card and "peg_in_hole" in card
+    assert not (tmp_path / "ds.work").exists()
+
+
+def test_sim_state_resets_exactly(tmp_path):
+    gen, env_cfg, kwargs = _setup(tmp_path, num_episodes=1)
+    _generate(gen, env_cfg, kwargs)
+    ds = LeRobotDataset("test/demos", root=tmp_path / "ds")
+    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+
+    env = JuicerAssemblyEnv(**{**kwargs, "obs_type": "state"})
+    env.reset(seed=5)
+    state = ds[4]["sim_state"].numpy()
+    env.set_state(state)
+    np.testing.assert_array_equal(env.get_state(), state)
+    np.testing.assert_allclose(env.joint_positions(), ds[4]["observation.state"].numpy(), atol=1e-4)
+
+
+@pytest.mark.slow
+def test_two_workers_write_two_shards_merged_into_one_dataset(tmp_path):
+    gen, env_cfg, kwargs = _setup(tmp_path, num_episodes=4, num_workers=2)
+    report = _generate(gen, env_cfg, kwargs)
+    assert report.episodes_written == 4
+    ds = LeRobotDataset("test/demos", root=tmp_path / "ds")
+    assert ds.num_episodes == 4
+    assert sorted(ds.meta.episodes["episode_index"]) == [0, 1, 2, 3]
+
+
+def test_refuses_to_overwrite_and_rejects_bad_counts(tmp_path):
+    gen, env_cfg, kwargs = _setup(tmp_path, num_episodes=1)
+    _generate(gen, env_cfg, kwargs)
+    with pytest.raises(FileExistsError, match="--overwrite"):
+        _generate(gen, env_cfg, kwargs)
+    gen.overwrite = True
+    _generate(gen, env_cfg, kwargs)  # replaces it
+    for bad in (0, -3):
+        g, e, k = _setup(tmp_path / "x", num_episodes=bad)
+        with pytest.raises(ValueError, match="num_episodes"):
+            _generate(g, e, k)
+
+
+def test_unwritable_root_fails_before_any_work(tmp_path):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        gen, env_cfg, kwargs = _setup(tmp_path, num_episodes=1)
+        gen.root = locked / "ds"
+        if os.geteuid() == 0:  # root ignores permission bits: use a path under a regular file instead
+            (tmp_path / "file").write_text("")
+            gen.root = tmp_path / "file" / "ds"
+        with pytest.raises((PermissionError, NotADirectoryError, FileExistsError, OSError)):
+            _generate(gen, env_cfg, kwargs)
+    finally:
+        locked.chmod(0o700)
+
+
+KILLABLE = textwrap.dedent("""
+    import sys
+    from pathlib import Path
+    from lerobot_juicer.datagen.runner import GenerationConfig, generate
+    from lerobot_juicer.datagen.sources import ExpertSource, HoldPoseFactory
+    from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
+    root, resume = Path(sys.argv[1]), sys.argv[2] == "resume"
+    env_cfg = JuicerAssemblyEnvConfig(task="peg_in_hole", observation_height=32, observation_width=32)
+    kwargs = {k: v for k, v in env_cfg.gym_kwargs.items() if k != "max_episode_steps"} | {"task": "peg_in_hole"}
+    gen = GenerationConfig(num_episodes=4, repo_id="test/killed", root=root, resume=resume, keep_failures=True)
+    generate(gen, kwargs, env_cfg.dataset_features(), 30, "so100_follower",
+             ExpertSource(HoldPoseFactory(steps=10, sleep_s=0 if resume else 0.15)), generator="test")
+""")
+
+
+@pytest.mark.slow
+def test_sigkill_then_resume_keeps_every_completed_episode(tmp_path):
+    script = tmp_path / "gen.py"
+    script.write_text(KILLABLE)
+    root = tmp_path / "ds"
+    proc = subprocess.Popen([sys.executable, str(script), str(root), "fresh"])
+    parts = root.with_name("ds.work") / "parts"
+    deadline = time.time() + 300
+    while time.time() < deadline and len(list(parts.glob("ep-*"))) < 1:
+        time.sleep(0.2)
+    time.sleep(0.5)  # into the second episode: it is in flight when the kill lands
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    survivors = {p.name for p in parts.glob("ep-*")}
+    assert 1 <= len(survivors) < 4
+    metas = {p.parent.name: json.loads(p.read_text()) for p in parts.glob("ep-*/part.json")}
+    subprocess.run([sys.executable, str(script), str(root), "resume"], check=True, timeout=600)
+    ds = LeRobotDataset("test/killed", root=root)
+    assert ds.num_episodes == 4 and ds.num_frames == 4 * 15
+    assert sorted(ds.meta.episodes["episode_index"]) == [0, 1, 2, 3]
+    assert len(metas) == len(survivors)  # every surviving part was whole (had its metadata)
