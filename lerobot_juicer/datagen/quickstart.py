@@ -1,25 +1,22 @@
 """The README's main job until the full pipeline lands: scripted peg-in-hole episodes on a simulated
-SO-100, written as a standard LeRobotDataset (videos for both cameras), reloaded with stock LeRobot,
-plus a contact sheet PNG and a summary.
+SO-100, written through the shared runner and writer as a standard LeRobotDataset (videos for both
+cameras), reloaded with stock LeRobot, plus a contact sheet PNG and a summary.
 
     .venv/bin/python -m lerobot_juicer.datagen.quickstart --num_episodes=2 --output_dir=outputs/quickstart
 
 The expert is a plain end-effector waypoint script (above the peg, down, close, lift, over the hole,
-down, open) driven through the env's IK; the recorded `action` is the joint targets that IK produced,
-in the follower's units, so the dataset has the schema of a real `so100_follower` recording.
+down, open) turned into joint targets by the env's IK; the recorded `action` is those joint targets in
+the follower's units, so the dataset has the schema of a real `so100_follower` recording.
 """
 
 from __future__ import annotations
 
 import logging
-import shutil
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import draccus
 import numpy as np
-from tqdm import tqdm
 
 from lerobot_juicer.envs.ik import matrix_to_rot6d
 
@@ -77,14 +74,41 @@ def peg_in_hole_waypoints(env, open_gripper: float = 60.0) -> list[np.ndarray]:
     return plan
 
 
+class PegWaypointExpert:
+    """The waypoint script as an `Expert`: each end-effector waypoint becomes a joint target through IK."""
+
+    def reset(self, env, rng) -> None:
+        self.env, self.plan, self.i = env, peg_in_hole_waypoints(env), 0
+
+    def act(self, observation):
+        from lerobot_juicer.envs.ik import rot6d_to_matrix
+
+        if self.i >= len(self.plan):
+            return None
+        ee = self.plan[self.i]
+        self.i += 1
+        env = self.env
+        q_arm = env._get_ik().solve(env.data.qpos[env._qadr], ee[:3], rot6d_to_matrix(ee[3:9]))
+        real = env.robot.to_real(np.concatenate([q_arm, [0.0]]))
+        real[-1] = ee[-1]
+        return real
+
+
+@dataclass(frozen=True)
+class PegWaypointFactory:
+    def __call__(self, env) -> PegWaypointExpert:
+        return PegWaypointExpert()
+
+
 def run(cfg: QuickstartConfig) -> dict:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+    from lerobot_juicer.datagen.demos import env_kwargs_for_generation
+    from lerobot_juicer.datagen.runner import GenerationConfig, generate
+    from lerobot_juicer.datagen.sources import ExpertSource
     from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
+    from lerobot_juicer.envs.robot_catalog import get_robot
 
-    if cfg.num_episodes <= 0:
-        raise ValueError(f"num_episodes must be positive, got {cfg.num_episodes}")
     env_cfg = JuicerAssemblyEnvConfig(
         task="peg_in_hole",
         robot=cfg.robot,
@@ -92,79 +116,59 @@ def run(cfg: QuickstartConfig) -> dict:
         observation_width=cfg.image_size,
     )
     root = cfg.output_dir / "dataset"
-    if root.exists():
-        if not cfg.overwrite:
-            raise FileExistsError(f"{root} exists; pass --overwrite=true to replace it")
-        shutil.rmtree(root)
-    cfg.output_dir.mkdir(parents=True, exist_ok=True)
-    env = JuicerAssemblyEnv(
-        task="peg_in_hole",
-        robot=cfg.robot,
-        action_space="ee",
-        image_size=(cfg.image_size, cfg.image_size),
-        terminate_on_success=False,
-    )
-    dataset = LeRobotDataset.create(
-        cfg.repo_id,
-        fps=env_cfg.fps,
-        features=env_cfg.dataset_features(),
+    gen = GenerationConfig(
+        num_episodes=cfg.num_episodes,
+        repo_id=cfg.repo_id,
         root=root,
-        robot_type=env.robot.lerobot_robot_type,
+        seed=cfg.seed,
+        overwrite=cfg.overwrite,
+        keep_failures=True,
+        max_attempts=1,
     )
-    successes, frames, sheet = [], 0, []
-    start = time.perf_counter()
-    bar = tqdm(range(cfg.num_episodes), desc="scripted episodes", unit="ep")
-    for episode in bar:
-        obs, _ = env.reset(seed=cfg.seed + episode)
-        plan = peg_in_hole_waypoints(env)
-        success = False
-        for step, ee_action in enumerate(plan):
-            next_obs, _, _, _, info = env.step(ee_action)
-            joint_action = env.robot.to_real(env.data.ctrl[env._act]).astype(np.float32)
-            dataset.add_frame(
-                {
-                    "observation.state": obs["agent_pos"].astype(np.float32),
-                    "observation.images.front": obs["pixels"]["front"],
-                    "observation.images.wrist": obs["pixels"]["wrist"],
-                    "action": joint_action,
-                    "task": env.task_description,
-                }
-            )
-            if episode == 0 and step % (len(plan) // 5) == 0:
-                sheet.append(np.concatenate([obs["pixels"]["front"], obs["pixels"]["wrist"]], axis=0))
-            obs, success = next_obs, info["is_success"]
-        dataset.save_episode()
-        frames += len(plan)
-        successes.append(success)
-        bar.set_postfix(
-            success=f"{np.mean(successes):.0%}", fps=f"{frames / (time.perf_counter() - start):.0f}"
-        )
-    dataset.finalize()
-    elapsed = time.perf_counter() - start
-
-    from PIL import Image
-
-    Image.fromarray(np.concatenate(sheet, axis=1)).save(cfg.output_dir / "contact_sheet.png")
+    report = generate(
+        gen,
+        env_kwargs_for_generation(env_cfg),
+        env_cfg.dataset_features(),
+        env_cfg.fps,
+        get_robot(cfg.robot).lerobot_robot_type,
+        ExpertSource(PegWaypointFactory()),
+        generator="quickstart (scripted peg-in-hole)",
+    )
     reloaded = LeRobotDataset(cfg.repo_id, root=root)
-    summary = {
+    _contact_sheet(reloaded, cfg.output_dir / "contact_sheet.png")
+    return {
         "episodes": reloaded.num_episodes,
         "frames": reloaded.num_frames,
-        "success_rate": float(np.mean(successes)),
-        "frames_per_s": frames / elapsed,
+        "success_rate": report.success_rate,
+        "frames_per_s": report.frames_per_s,
         "features": sorted(reloaded.features),
         "dataset": str(root),
         "videos": sorted(str(p.relative_to(root)) for p in root.rglob("*.mp4")),
     }
-    return summary
+
+
+def _contact_sheet(dataset, path: Path, n: int = 6) -> None:
+    """Front over wrist camera at `n` moments of the first episode, decoded back from the dataset's videos."""
+    from PIL import Image
+
+    length = int(dataset.meta.episodes["length"][0])
+    columns = []
+    for i in np.linspace(0, length - 1, n).astype(int):
+        frame = dataset[int(i)]
+        images = [frame[f"observation.images.{c}"].permute(1, 2, 0).numpy() for c in ("front", "wrist")]
+        columns.append((np.concatenate(images, axis=0) * 255).round().astype(np.uint8))
+    Image.fromarray(np.concatenate(columns, axis=1)).save(path)
 
 
 def main() -> None:
-    logging.basicConfig(level=logging.INFO)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    logging.getLogger("lerobot").setLevel(logging.WARNING)  # aggregation chatter
     cfg = draccus.parse(QuickstartConfig)
     summary = run(cfg)
     lines = [
         f"wrote {summary['episodes']} episodes / {summary['frames']} frames to {summary['dataset']}",
-        f"scripted success rate {summary['success_rate']:.0%}, {summary['frames_per_s']:.0f} frames/s (sim+render+write)",
+        f"scripted success rate {summary['success_rate']:.0%}, {summary['frames_per_s']:.0f} frames/s "
+        "(simulation, rendering and writing)",
         f"features: {', '.join(summary['features'])}",
         f"videos: {', '.join(summary['videos'])}",
         f"contact sheet: {cfg.output_dir / 'contact_sheet.png'}",

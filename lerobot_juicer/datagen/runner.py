@@ -22,7 +22,14 @@ from tqdm import tqdm
 
 from lerobot_juicer.datagen.episode import Episode, PlanningFailed
 from lerobot_juicer.datagen.hub import push_dataset, write_card
-from lerobot_juicer.datagen.writer import DatasetSpec, WorkDir, merge, provenance_features, write_part
+from lerobot_juicer.datagen.writer import (
+    DatasetSpec,
+    WorkDir,
+    merge,
+    provenance_features,
+    write_env_config,
+    write_part,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -65,7 +72,9 @@ class GenerationConfig:
 
 
 class EpisodeSource(Protocol):
-    def __call__(self, env, seed: int) -> Episode: ...
+    """Makes output episode `index` (0-based) with `seed`; called again with a new seed on a retry."""
+
+    def __call__(self, env, seed: int, index: int) -> Episode: ...
 
 
 @dataclass
@@ -115,7 +124,7 @@ def _run_worker(job: _WorkerJob, events) -> None:
             attempts += 1
             start = time.perf_counter()
             try:
-                episode = job.source(env, seed)
+                episode = job.source(env, seed=seed, index=index)
             except PlanningFailed as e:
                 reasons.append(f"planning failed: {e}")
                 continue
@@ -268,6 +277,7 @@ def generate(
         merge(gen.repo_id, parts, shard)
         shards.append(shard)
     merge(gen.repo_id, shards, root)
+    write_env_config(root, env_kwargs, generator)
 
     report = GenerationReport(
         root=root,

@@ -1,4 +1,4 @@
-"""Episode sources: picklable callables `(env, seed) -> Episode` that the runner's workers call."""
+"""Episode sources: picklable callables `(env, seed, index) -> Episode` that the runner's workers call."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ class ExpertSource:
     settle_steps: int = 5
     _expert: Any = field(default=None, repr=False)
 
-    def __call__(self, env, seed: int) -> Episode:
+    def __call__(self, env, seed: int, index: int = 0) -> Episode:
         if self._expert is None:
             self._expert = self.factory(env)
         return record_episode(
