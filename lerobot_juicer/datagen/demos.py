@@ -97,8 +97,20 @@ def run(cfg: DemosConfig) -> GenerationReport:
 
 def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
+    logging.getLogger("lerobot").setLevel(logging.WARNING)
     cfg = draccus.parse(DemosConfig)
-    report = run(cfg)
+    if cfg.teleop.type:
+        from lerobot_juicer.datagen.teleop import describe_keymap
+
+        logger.info("teleoperation keys:\n%s", describe_keymap())
+    try:
+        report = run(cfg)
+    except Exception as e:
+        from lerobot_juicer.datagen.teleop import TeleopClosedError, TeleopUnavailableError
+
+        if isinstance(e, TeleopUnavailableError | TeleopClosedError):
+            raise SystemExit(f"juicer-demos: {e}") from e
+        raise
     logger.info(
         "%d episodes at %s: success %.0f%% over %d attempts, %.0f frames/s",
         report.episodes_written,

@@ -240,8 +240,8 @@ def build_robot_spec(robot: RobotSpec) -> mujoco.MjSpec:
             damping=robot.joint_damping,
         )
         end = (anchors[i + 1] if i + 1 < len(anchors) else robot.tcp_anchor) - anchors[i]
-        if i + 1 == len(anchors):  # the wrist-roll link ends at the palm, not at the tcp
-            end = np.asarray(robot.gripper.approach) * robot.gripper.palm_offset
+        if i + 1 == len(anchors):  # the wrist-roll link ends at the palm (its cap too), not at the tcp
+            end = np.asarray(robot.gripper.approach) * max(robot.gripper.palm_offset - joint.link_radius, 0.0)
         if np.linalg.norm(end) > 1e-6:
             body.add_geom(
                 type=mujoco.mjtGeom.mjGEOM_CAPSULE,

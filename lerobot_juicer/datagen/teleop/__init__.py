@@ -1,0 +1,53 @@
+"""Sim teleoperation with JUICER's undo: keyboard, gamepad or a LeRobot leader arm drive the follower.
+
+    from lerobot_juicer.datagen.teleop import ScriptedKeys, TeleopExpert, make_teleop_expert
+    expert = make_teleop_expert("scripted", steps=[["w"]] * 30 + ["space", [], "u", "enter"])
+    episode = record_episode(env, expert, seed=0, source=Source.TELEOP)   # env: action_space="joint"
+
+Default keys (`DEFAULT_KEYMAP`): w/s ±x, a/d ±y, e/q up/down, arrows pitch (up/down) and roll
+(left/right), z/c yaw, space toggles the gripper, u undoes 10 frames, enter ends the episode,
+backspace discards it (`expert.discarded`).
+"""
+
+from lerobot_juicer.datagen.teleop.commands import (
+    DEFAULT_KEYMAP,
+    MOTION_AXES,
+    GripperCommand,
+    KeySource,
+    TeleopCommand,
+    TeleopEvent,
+    TeleopSource,
+    describe_keymap,
+)
+from lerobot_juicer.datagen.teleop.expert import TeleopExpert, TeleopSettings
+from lerobot_juicer.datagen.teleop.registry import TELEOP_KINDS, TELEOP_SOURCES, make_teleop_expert
+from lerobot_juicer.datagen.teleop.sources import (
+    GamepadSource,
+    LeaderArmSource,
+    LiveKeyboard,
+    ScriptedKeys,
+    TeleopClosedError,
+    TeleopUnavailableError,
+)
+
+__all__ = [
+    "DEFAULT_KEYMAP",
+    "MOTION_AXES",
+    "TELEOP_KINDS",
+    "TELEOP_SOURCES",
+    "GamepadSource",
+    "GripperCommand",
+    "KeySource",
+    "LeaderArmSource",
+    "LiveKeyboard",
+    "ScriptedKeys",
+    "TeleopClosedError",
+    "TeleopCommand",
+    "TeleopEvent",
+    "TeleopExpert",
+    "TeleopSettings",
+    "TeleopSource",
+    "TeleopUnavailableError",
+    "describe_keymap",
+    "make_teleop_expert",
+]

@@ -1,0 +1,200 @@
+"""`TeleopExpert`: an operator's input source as an `Expert`, with JUICER's undo.
+
+Cartesian sources (keyboard, gamepad) move a tcp *target* that the expert keeps and turns into joint
+targets with the env's IK every step; integrating onto a kept target rather than onto the measured
+pose keeps a held key from drifting as the arm lags. Leader arms give joint targets directly. Either
+way `act` returns joint targets in the follower's real units, so teleop episodes share the schema of
+every other source.
+
+Undo has two halves: the recorder restores the simulation state and drops the frames, and the expert
+restores its own target from before the dropped frames, so the demonstration resumes exactly where it
+stood (the same keys after an undo produce the same actions, bit for bit).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from lerobot_juicer.datagen.episode import Undo
+from lerobot_juicer.datagen.teleop.commands import GripperCommand, TeleopCommand, TeleopEvent, TeleopSource
+from lerobot_juicer.datagen.teleop.sources import joint_target
+from lerobot_juicer.envs.ik import rot6d_to_matrix
+
+if TYPE_CHECKING:
+    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+
+
+@dataclass(frozen=True)
+class TeleopSettings:
+    """How far one step of full input moves the target, and the limits that keep it sane."""
+
+    translation_step: float = 0.004  # m per step: 12 cm/s at 30 fps, slow enough to place a peg
+    rotation_step: float = 0.04  # rad per step: about 70 °/s at 30 fps
+    gripper_open: float = 60.0  # gripper target (0–100) that "open" and the toggle use
+    gripper_closed: float = 0.0
+    undo_frames: int = 10  # JUICER steps back 10 frames per undo press
+    min_height: float = 0.01  # m: the tcp target stays this far above the table top
+    # Anti-windup: when IK misses the target by more than this (unreachable, joint limit, 5-DoF wrist),
+    # the target snaps to what was reached, so backing out of a limit responds at once.
+    position_windup: float = 0.01  # m
+    rotation_windup: float = 0.15  # rad
+    # Leader arms: largest joint-target change per step in real units (None: follow exactly). Limits
+    # the jump after an undo, when the leader is still where the operator left it.
+    max_joint_step: float | None = None
+
+
+@dataclass(frozen=True)
+class _Target:
+    """What the expert commands; one is kept per recorded frame so that undo can restore it."""
+
+    joints: np.ndarray  # real units, motor order: the action
+    position: np.ndarray  # tcp target, base frame
+    rotation: np.ndarray  # tcp target orientation, 3×3
+    gripper: float  # 0–100
+
+
+_GRIPPER_RULES: dict[GripperCommand, Callable[[float, TeleopSettings], float]] = {
+    GripperCommand.STAY: lambda g, s: g,
+    GripperCommand.OPEN: lambda g, s: s.gripper_open,
+    GripperCommand.CLOSE: lambda g, s: s.gripper_closed,
+    # Anything past halfway counts as open, so the first toggle from the half-open home pose opens.
+    GripperCommand.TOGGLE: lambda g, s: (
+        s.gripper_closed if g > (s.gripper_open + s.gripper_closed) / 2 else s.gripper_open
+    ),
+}
+
+
+def _rotation_from_vector(omega: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a rotation vector (Rodrigues), for small per-step tool-frame rotations."""
+    angle = float(np.linalg.norm(omega))
+    if angle < 1e-12:
+        return np.eye(3)
+    k = omega / angle
+    skew = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + np.sin(angle) * skew + (1.0 - np.cos(angle)) * skew @ skew
+
+
+def _angle_between(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.arccos(np.clip((np.trace(a.T @ b) - 1.0) / 2.0, -1.0, 1.0)))
+
+
+class TeleopExpert:
+    """An `Expert` driven by a `TeleopSource`; returns `Undo` on undo and None on done or discard.
+
+    After an episode ends, `discarded` says whether the operator threw it away: the caller should not
+    write such an episode. Call `close()` (or use it as a context manager) to release the device.
+    """
+
+    def __init__(self, source: TeleopSource, settings: TeleopSettings | None = None):
+        self.source = source
+        self.settings = settings or TeleopSettings()
+        self.discarded = False
+        self._env: JuicerAssemblyEnv | None = None
+        self._target: _Target | None = None
+        self._history: list[_Target] = []  # the target before each emitted action
+
+    def reset(self, env: JuicerAssemblyEnv, rng: np.random.Generator) -> None:
+        if env.action_mode != "joint":
+            raise ValueError(
+                f"TeleopExpert returns joint targets; make the env with action_space='joint' "
+                f"(got {env.action_mode!r})"
+            )
+        self.source.check(env)
+        self.source.connect()
+        self.source.start_episode()
+        self._env, self.discarded, self._history = env, False, []
+        pose = env.ee_pose()
+        joints = env.joint_positions()
+        joints[-1] = pose[9]  # the gripper's commanded target, not where the jaw happens to be
+        self._target = _Target(joints, pose[:3].copy(), rot6d_to_matrix(pose[3:9]), float(pose[9]))
+
+    def act(self, observation: dict[str, Any]) -> np.ndarray | Undo | None:
+        command = self.source.poll()
+        for event, handler in self._EVENT_HANDLERS.items():  # in priority order: discard wins
+            if event in command.events:
+                return handler(self)
+        self._history.append(self._target)
+        self._target = self._follow(command.joints) if command.joints is not None else self._move(command)
+        return self._target.joints.copy()
+
+    @property
+    def tcp_target(self) -> np.ndarray:
+        """The tcp position the expert is steering to (base frame), after workspace clamping."""
+        return self._target.position.copy()
+
+    def close(self) -> None:
+        self.source.disconnect()
+
+    def __enter__(self) -> TeleopExpert:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ events
+    def _discard(self) -> None:
+        self.discarded = True
+        return None
+
+    def _done(self) -> None:
+        return None
+
+    def _undo(self) -> Undo:
+        n = min(self.settings.undo_frames, len(self._history))
+        if n:
+            self._target = self._history[-n]
+            del self._history[-n:]
+        return Undo(n)
+
+    _EVENT_HANDLERS: dict[TeleopEvent, Callable[[TeleopExpert], Any]] = {
+        TeleopEvent.DISCARD: _discard,
+        TeleopEvent.DONE: _done,
+        TeleopEvent.UNDO: _undo,
+    }
+
+    # ------------------------------------------------------------------ targets
+    def _move(self, command: TeleopCommand) -> _Target:
+        """Integrate a Cartesian command onto the target and solve IK for it."""
+        s, t, env = self.settings, self._target, self._env
+        position = self._clamp(t.position + command.motion[:3] * s.translation_step)
+        rotation = t.rotation @ _rotation_from_vector(command.motion[3:] * s.rotation_step)
+        gripper = _GRIPPER_RULES[command.gripper](t.gripper, s)
+        ik = env._get_ik()
+        seed = env.robot.to_sim(env.joint_positions())
+        q = np.append(ik.solve(seed, position, rotation), seed[-1])
+        reached_position, reached_rotation = ik.forward(q)
+        if np.linalg.norm(reached_position - position) > s.position_windup:
+            position = reached_position
+        if _angle_between(reached_rotation, rotation) > s.rotation_windup:
+            rotation = reached_rotation
+        joints = env.robot.to_real(q)
+        joints[-1] = gripper
+        return _Target(self._within_limits(joints), position, rotation, gripper)
+
+    def _follow(self, reading: Mapping[str, float]) -> _Target:
+        """A leader arm's reading as the joint target, optionally rate-limited."""
+        t, step = self._target, self.settings.max_joint_step
+        joints = np.asarray(joint_target(reading, self._env.robot.feature_names), dtype=np.float64)
+        if step is not None:
+            joints = t.joints + np.clip(joints - t.joints, -step, step)
+        joints = self._within_limits(joints)
+        return _Target(joints, t.position, t.rotation, float(joints[-1]))
+
+    def _within_limits(self, joints: np.ndarray) -> np.ndarray:
+        """Clip to the follower's ranges here, so the recorded action is the one executed."""
+        ranges = self._env.robot.real_ranges
+        return np.clip(joints, ranges[:, 0], ranges[:, 1])
+
+    def _clamp(self, position: np.ndarray) -> np.ndarray:
+        """Keep the tcp target in the arm's workspace: within reach of the shoulder, above the table."""
+        robot = self._env.robot
+        shoulder = np.asarray(robot.joints[1].anchor, dtype=np.float64)  # where `reach` is measured from
+        offset = position - shoulder
+        distance = float(np.linalg.norm(offset))
+        if distance > robot.reach:
+            position = shoulder + offset * (robot.reach / distance)
+        return np.array([position[0], position[1], max(position[2], self.settings.min_height)])

@@ -1,0 +1,45 @@
+"""Teleop kinds by name, for `juicer-demos --teleop.type=<kind>`: one entry per input source."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import fields
+from functools import partial
+from typing import Any
+
+from lerobot_juicer.datagen.teleop.commands import TeleopSource
+from lerobot_juicer.datagen.teleop.expert import TeleopExpert, TeleopSettings
+from lerobot_juicer.datagen.teleop.sources import (
+    LEROBOT_LEADERS,
+    GamepadSource,
+    LeaderArmSource,
+    LiveKeyboard,
+    ScriptedKeys,
+)
+
+# kind → factory of its source; the factory's keyword arguments are that kind's options.
+TELEOP_SOURCES: dict[str, Callable[..., TeleopSource]] = {
+    "keyboard": LiveKeyboard,  # keymap=
+    "scripted": ScriptedKeys,  # steps=[...], keymap=
+    "gamepad": GamepadSource,  # hidapi_fallback=
+    # port=, keys="keyboard" | KeySource | None, teleop= (a ready device), LeRobot config fields (id=…)
+    **{kind: partial(LeaderArmSource.from_lerobot, kind) for kind in LEROBOT_LEADERS},
+}
+TELEOP_KINDS: tuple[str, ...] = tuple(TELEOP_SOURCES)
+
+_SETTINGS = frozenset(f.name for f in fields(TeleopSettings))
+
+
+def make_teleop_expert(kind: str, **options: Any) -> TeleopExpert:
+    """The `TeleopExpert` for input `kind` (one of `TELEOP_KINDS`).
+
+    Options named like `TeleopSettings` fields (`translation_step`, `undo_frames`…) configure the
+    expert; the rest go to the kind's source, so a misspelt option fails there with a TypeError.
+    """
+    try:
+        factory = TELEOP_SOURCES[kind]
+    except KeyError:
+        raise ValueError(f"unknown teleop kind {kind!r}; choose one of: {', '.join(TELEOP_KINDS)}") from None
+    settings = TeleopSettings(**{k: v for k, v in options.items() if k in _SETTINGS})
+    source = factory(**{k: v for k, v in options.items() if k not in _SETTINGS})
+    return TeleopExpert(source, settings)
