@@ -1,0 +1,75 @@
+"""Scripted-expert benchmark: success rate, episode length and planning time per robot × task.
+
+    .venv/bin/python benchmarks/bench_experts.py --seeds 10 [--robots so100 koch] [--tasks peg_in_hole]
+
+Runs state-only envs (no rendering) through `record_episode`, the same path dataset generation uses.
+A `PlanningFailed` counts as a failed episode, reported separately.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from lerobot_juicer.datagen.episode import PlanningFailed
+from lerobot_juicer.datagen.experts import EXPERTS, make_expert
+from lerobot_juicer.datagen.recorder import record_episode
+from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+from lerobot_juicer.envs.robot_catalog import ROBOTS
+
+
+def run_cell(task: str, robot: str, seeds: int, noise: float) -> dict:
+    env = JuicerAssemblyEnv(task=task, robot=robot, obs_type="state")
+    expert = make_expert(task, noise=noise)
+    max_steps = int(env.task_impl.episode_seconds * env.options.fps)
+    ok, lengths, plan_times, no_plan = [], [], [], 0
+    begin = time.perf_counter()
+    for seed in range(seeds):
+        try:
+            episode = record_episode(env, expert, seed=seed, max_steps=max_steps)
+        except PlanningFailed:
+            no_plan += 1
+            ok.append(False)
+            plan_times.append(expert.planning_time)
+            continue
+        ok.append(episode.success)
+        lengths.append(len(episode))
+        plan_times.append(expert.planning_time)
+    return {
+        "success": float(np.mean(ok)),
+        "length": float(np.mean(lengths)) if lengths else float("nan"),
+        "plan_s": float(np.mean(plan_times)) if plan_times else float("nan"),
+        "no_plan": no_plan,
+        "wall_s": time.perf_counter() - begin,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--robots", nargs="+", default=list(ROBOTS))
+    parser.add_argument("--tasks", nargs="+", default=list(EXPERTS))
+    parser.add_argument("--noise", type=float, default=0.0)
+    args = parser.parse_args()
+    header = (
+        f"{'task':<12} {'robot':<6} {'success':>8} {'no plan':>8} {'mean len':>9} {'plan s':>7} {'wall s':>7}"
+    )
+    print(f"{args.seeds} seeds per cell, randomness=low, joint actions, noise={args.noise}")
+    print(header)
+    print("-" * len(header))
+    for task in args.tasks:
+        for robot in args.robots:
+            r = run_cell(task, robot, args.seeds, args.noise)
+            print(
+                f"{task:<12} {robot:<6} {r['success']:>8.0%} {r['no_plan']:>8d} {r['length']:>9.0f} "
+                f"{r['plan_s']:>7.2f} {r['wall_s']:>7.0f}",
+                flush=True,
+            )
+
+
+if __name__ == "__main__":
+    main()

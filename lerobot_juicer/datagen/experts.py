@@ -1,0 +1,352 @@
+"""Scripted experts composed from the 6-DoF primitives, one registry entry per task.
+
+Every built-in task is "pick the child part of an assembly and insert it into its parent", so one
+expert class does the work and the registry holds each task's settings (a lying leg is grasped
+across its diameter, deep at its axis; a standing peg from above). The expert plans the whole
+episode in `reset` — grasp choice, free-space moves (OMPL), straight Cartesian approach, grasp,
+lift, transport, insertion, release — so that infeasible initial states raise `PlanningFailed`
+before a single frame is recorded. Once the part is lifted it re-plans the rest from the measured
+grasp (a part shifts a little as the jaws close), keeping the first plan if re-planning fails.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from lerobot_juicer.datagen.episode import Expert, PlanningFailed
+from lerobot_juicer.datagen.primitives.collision import CollisionChecker, CollisionQuery, HeldPart
+from lerobot_juicer.datagen.primitives.geometry import RayCaster, part_mesh
+from lerobot_juicer.datagen.primitives.grasp import (
+    GRIPPER_CLOSED,
+    GRIPPER_OPEN,
+    FeasibleGrasp,
+    GraspConfig,
+    feasible_grasps,
+    grasp_candidates,
+    gripper_opening,
+)
+from lerobot_juicer.datagen.primitives.motions import (
+    ArmIK,
+    CartesianConfig,
+    IKConfig,
+    cartesian_segment,
+    gripper_segment,
+    hold,
+    with_gripper,
+)
+from lerobot_juicer.datagen.primitives.placement import PlacementConfig, feasible_placements
+from lerobot_juicer.datagen.primitives.planner import (
+    JointPlanner,
+    PlannerConfig,
+    TimingConfig,
+    first_invalid,
+    time_parametrize,
+)
+from lerobot_juicer.datagen.primitives.poses import invert, make_pose, pose_distance, pose_from_quat
+
+if TYPE_CHECKING:
+    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+
+
+@dataclass(frozen=True)
+class ExpertConfig:
+    """Everything a pick-and-insert expert needs; tasks override the parts that differ."""
+
+    grasp: GraspConfig = GraspConfig()
+    placement: PlacementConfig = PlacementConfig()
+    planner: PlannerConfig = PlannerConfig()
+    timing: TimingConfig = TimingConfig()
+    approach: CartesianConfig = CartesianConfig(linear_speed=0.06)
+    insertion: CartesianConfig = CartesianConfig(linear_speed=0.03)
+    ik: IKConfig = IKConfig()
+    assembly: int = 0  # which of the task's assemblies to perform
+    noise: float = 0.0  # rad: amplitude of smooth detours added to free-space moves (diversity)
+    max_grasps: int = 6  # feasible grasps tried before giving up on an initial state
+    lift_height: float = 0.05  # m, straight up after closing
+    retreat_distance: float = 0.05  # m back along the approach after releasing
+    gripper_steps: int = 15
+    settle_steps: int = 8
+    replan_tolerance: tuple[float, float] = (0.002, np.deg2rad(3.0))  # grasp drift that triggers a re-plan
+
+
+@dataclass
+class Plan:
+    """Joint targets (sim units, all motors) of the pick and place halves of an episode."""
+
+    pick: list[np.ndarray] = field(default_factory=list)
+    place: list[np.ndarray] = field(default_factory=list)
+    held: HeldPart | None = None
+
+
+def _stack(segments: list[np.ndarray]) -> np.ndarray:
+    return np.concatenate(segments, axis=0)
+
+
+class PickAndInsertExpert:
+    """Grasp the child part of an assembly and insert it into its parent (the `Expert` protocol)."""
+
+    def __init__(self, config: ExpertConfig = ExpertConfig()):
+        self.config = config
+        self.planning_time = 0.0  # s spent planning in the last episode (benchmarks report it)
+        self._env: JuicerAssemblyEnv | None = None
+        self._cache: dict[Any, Any] = {}
+        self._queue: list[np.ndarray] = []
+        self._pending_place: Plan | None = None
+
+    # ------------------------------------------------------------ Expert protocol
+    def reset(self, env: JuicerAssemblyEnv, rng: np.random.Generator) -> None:
+        start = time.perf_counter()
+        self._env, self._rng = env, rng
+        self._setup(env)
+        plan = self._plan_episode(rng)
+        self._queue = list(_stack(plan.pick))
+        self._pending_place = plan
+        self.planning_time = time.perf_counter() - start
+
+    def act(self, observation: dict[str, Any]) -> np.ndarray | None:
+        if not self._queue and self._pending_place is not None:
+            start = time.perf_counter()
+            self._queue = list(_stack(self._replan_place(self._pending_place)))
+            self._pending_place = None
+            self.planning_time += time.perf_counter() - start
+        if not self._queue:
+            return None
+        real = self._env.robot.to_real(self._queue.pop(0))
+        return np.clip(real, self._real_ranges[:, 0], self._real_ranges[:, 1])
+
+    # ------------------------------------------------------------ set-up
+    def _setup(self, env: JuicerAssemblyEnv) -> None:
+        key = (id(env.model), env.robot.name)
+        if self._cache.get("key") != key:
+            assembly = env.task_impl.assemblies[self.config.assembly]
+            self._cache = {
+                "key": key,
+                "ik": ArmIK(env.robot, self.config.ik),
+                "checker": CollisionChecker(env.model, env.robot),
+                "caster": RayCaster(part_mesh(env.model, assembly.child)),
+            }
+        self.ik: ArmIK = self._cache["ik"]
+        self.checker: CollisionChecker = self._cache["checker"]
+        self.caster: RayCaster = self._cache["caster"]
+        self.assembly = env.task_impl.assemblies[self.config.assembly]
+        self.checker.sync(env.data)
+        ranges = env.robot.sim_ranges[:-1]
+        self.bounds = ranges.copy()
+        self._real_ranges = env.robot.real_ranges
+        self.g_open = gripper_opening(env.robot, GRIPPER_OPEN[env.robot.gripper.kind])
+        self.g_closed = gripper_opening(env.robot, GRIPPER_CLOSED)
+
+    def _part_pose(self, part: str) -> np.ndarray:
+        pos, quat = self._env.part_poses()[part]
+        return pose_from_quat(pos, quat)
+
+    def _q_now(self) -> np.ndarray:
+        return self._env.data.qpos[self._env._qadr].copy()
+
+    # ------------------------------------------------------------ planning
+    def _plan_episode(self, rng: np.random.Generator) -> Plan:
+        cfg = self.config
+        q0 = self._q_now()
+        part = self.assembly.child
+        candidates = grasp_candidates(self.caster, part, self._env.robot, rng, cfg.grasp)
+        home = self._env.robot.to_sim(np.asarray(self._env.robot.home, float))[:-1]
+        feasible = feasible_grasps(
+            candidates,
+            self._part_pose(part),
+            self.ik,
+            self.checker,
+            [q0[:-1], home],
+            cfg.grasp,
+            cfg.max_grasps,
+        )
+        reasons = []
+        world_from_parent = self._part_pose(self.assembly.parent)
+        for fg in feasible:
+            held = HeldPart(part, fg.grasp.tcp_from_part)
+            gripper_q = self._held_gripper_q(fg)
+            # Cheap IK test of the placement first: most grasps of a lying leg cannot stand it up.
+            placements = feasible_placements(
+                self.assembly,
+                world_from_parent,
+                held,
+                gripper_q,
+                self.ik,
+                self.checker,
+                [fg.q_grasp],
+                cfg.placement,
+            )
+            if not placements:
+                reasons.append("no reachable, collision-free placement")
+                continue
+            try:
+                plan = self._plan_pick(fg, q0)
+                plan.place = self._plan_place(plan.held, plan.pick[-1][-1, :-1], gripper_q, placements)
+                return plan
+            except PlanningFailed as err:
+                reasons.append(str(err))
+        raise PlanningFailed(
+            f"no plan for {part!r}: {len(candidates)} grasp candidates, {len(feasible)} reachable"
+            + (f"; last failure: {reasons[-1]}" if reasons else "")
+        )
+
+    def _held_gripper_q(self, fg: FeasibleGrasp) -> float:
+        """Nominal gripper joint value with the part between the jaws, for collision checks in transit."""
+        return max(self.g_closed, min(self.g_open, self.g_closed + 0.5 * (self.g_open - self.g_closed)))
+
+    def _free_move(self, q_from: np.ndarray, q_to: np.ndarray, gripper: float, query: CollisionQuery):
+        """Planned, time-parametrised, optionally perturbed free-space move (arm joints only)."""
+
+        def valid(q):
+            return self.checker.is_valid(np.append(q, gripper), query)
+
+        planner = JointPlanner(
+            self.bounds, valid, replace(self.config.planner, seed=int(self._rng.integers(2**31)))
+        )
+        path = planner.plan(q_from, q_to).path
+        timed = time_parametrize(path, self.config.timing)
+        if self.config.noise > 0 and len(timed) > 2:
+            bump = np.sin(np.linspace(0.0, np.pi, len(timed)))[:, None]
+            noisy = timed + bump * self._rng.normal(0.0, self.config.noise, timed.shape[1])
+            noisy = np.clip(noisy, self.bounds[:, 0], self.bounds[:, 1])
+            if first_invalid(noisy, valid, self.config.planner.check_step) is None:
+                timed = noisy
+        return with_gripper(timed, gripper)
+
+    def _plan_pick(self, fg: FeasibleGrasp, q0: np.ndarray) -> Plan:
+        cfg = self.config
+        world_from_part = self._part_pose(fg.grasp.part)
+        open_at_start = gripper_segment(q0[:-1], q0[-1], self.g_open, cfg.gripper_steps)
+        transit = self._free_move(q0[:-1], fg.q_pregrasp, self.g_open, CollisionQuery())
+        target = fg.grasp.tcp_target(world_from_part)
+        approach = cartesian_segment(self.ik, fg.q_pregrasp, target, cfg.approach)
+        q_grasp = approach[-1]
+        close = gripper_segment(q_grasp, self.g_open, self.g_closed, cfg.gripper_steps)
+        lifted = target.copy()
+        lifted[:3, 3] += [0.0, 0.0, cfg.lift_height]
+        lift = cartesian_segment(self.ik, q_grasp, lifted, cfg.approach, start=target)
+        held = HeldPart(fg.grasp.part, fg.grasp.tcp_from_part)
+        if first_invalid(lift[cfg.settle_steps :], self._carry_valid(held, self._held_gripper_q(fg)), 1.0):
+            raise PlanningFailed("lift collides")
+        segments = [
+            open_at_start,
+            transit,
+            with_gripper(approach, self.g_open),
+            hold(np.append(q_grasp, self.g_open), cfg.settle_steps),
+            close,
+            hold(np.append(q_grasp, self.g_closed), cfg.settle_steps),
+            with_gripper(lift, self.g_closed),
+        ]
+        return Plan(pick=segments, held=held)
+
+    def _carry_valid(self, held: HeldPart, gripper: float) -> Callable[[np.ndarray], bool]:
+        query = CollisionQuery(held)
+        return lambda q: self.checker.is_valid(np.append(q, gripper), query)
+
+    def _plan_place(
+        self, held: HeldPart, q_from: np.ndarray, gripper_q: float, placements: list | None = None
+    ) -> list[np.ndarray]:
+        cfg = self.config
+        if placements is None:
+            placements = feasible_placements(
+                self.assembly,
+                self._part_pose(self.assembly.parent),
+                held,
+                gripper_q,
+                self.ik,
+                self.checker,
+                [q_from],
+                cfg.placement,
+            )
+        if not placements:
+            raise PlanningFailed("no reachable, collision-free placement")
+        last: PlanningFailed | None = None
+        for pl in placements[:3]:
+            try:
+                transit = self._free_move(q_from, pl.q_preplace, gripper_q, CollisionQuery(held))
+                insert = cartesian_segment(
+                    self.ik, pl.q_preplace, pl.tcp_place, cfg.insertion, start=pl.tcp_preplace
+                )
+            except PlanningFailed as err:
+                last = err
+                continue
+            q_place = insert[-1]
+            release = gripper_segment(q_place, self.g_closed, self.g_open, cfg.gripper_steps)
+            back = make_pose(
+                pl.tcp_place[:3, 3] - pl.tcp_place[:3, 2] * cfg.retreat_distance, pl.tcp_place[:3, :3]
+            )
+            retreat = cartesian_segment(self.ik, q_place, back, cfg.approach, start=pl.tcp_place)
+            transit[:, -1] = self.g_closed  # the command stays closed; `gripper_q` only shaped the checks
+            return [
+                transit,
+                with_gripper(insert, self.g_closed),
+                hold(np.append(q_place, self.g_closed), cfg.settle_steps),
+                release,
+                with_gripper(retreat, self.g_open),
+            ]
+        raise last or PlanningFailed("placement failed")
+
+    def _replan_place(self, plan: Plan) -> list[np.ndarray]:
+        """Re-plan transport and insertion from the measured grasp; keep the first plan on failure."""
+        env = self._env
+        self.checker.sync(env.data)
+        tcp = env.data.site("robot/tcp")
+        world_from_tcp = make_pose(tcp.xpos, tcp.xmat.reshape(3, 3))
+        measured = invert(world_from_tcp) @ self._part_pose(plan.held.name)
+        dp, dr = pose_distance(measured, plan.held.tcp_from_part)
+        if dp <= self.config.replan_tolerance[0] and dr <= self.config.replan_tolerance[1]:
+            return plan.place
+        q = self._q_now()
+        try:
+            return self._plan_place(HeldPart(plan.held.name, measured), q[:-1], q[-1])
+        except PlanningFailed:
+            return plan.place
+
+
+# ---------------------------------------------------------------- registry
+EXPERTS: dict[str, Callable[[ExpertConfig], Expert]] = {}
+TASK_CONFIGS: dict[str, ExpertConfig] = {}
+
+
+def register_expert(task: str, config: ExpertConfig = ExpertConfig()):
+    """Decorator: `factory(config) -> Expert` becomes the expert of `task`, with its default config."""
+
+    def wrap(factory: Callable[[ExpertConfig], Expert]) -> Callable[[ExpertConfig], Expert]:
+        EXPERTS[task] = factory
+        TASK_CONFIGS[task] = config
+        return factory
+
+    return wrap
+
+
+# The standing peg: held near its top, so that the fingers stay above the hole's walls when it is in.
+register_expert("peg_in_hole", ExpertConfig(grasp=GraspConfig(depth=(0.1, 0.25), tcp_setback=(0.15, 0.35))))(
+    PickAndInsertExpert
+)
+# The lying leg: contacts at its axis height (deep), across the diameter; little approach tilt so the
+# fingers straddle it from above; low so the fingertips stay clear of the table.
+register_expert(
+    "one_leg",
+    ExpertConfig(
+        grasp=GraspConfig(depth=(0.42, 0.5), max_tilt=np.deg2rad(10.0), n_points=2500),
+        # Released with its foot inside the socket ring: the small arms cannot hold a leg upright low enough
+        # to push it all the way down.
+        placement=PlacementConfig(release_height=0.008),
+        max_grasps=40,
+    ),
+)(PickAndInsertExpert)
+
+
+def make_expert(task: str, noise: float = 0.0, **overrides: Any) -> Expert:
+    """The registered expert of `task`; `noise` adds smooth detours, `overrides` replace config fields.
+
+    Raises:
+        ValueError: no expert is registered for `task`.
+    """
+    if task not in EXPERTS:
+        raise ValueError(f"no expert for task {task!r}; choose one of: {', '.join(EXPERTS)}")
+    return EXPERTS[task](replace(TASK_CONFIGS[task], noise=noise, **overrides))

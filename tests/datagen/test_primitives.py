@@ -1,0 +1,227 @@
+"""The 6-DoF primitives: planning, collision checking, grasp sampling, placement and motions."""
+
+import time
+
+import numpy as np
+import pytest
+
+from lerobot_juicer.datagen.episode import PlanningFailed
+from lerobot_juicer.datagen.primitives.collision import FINGERS, CollisionChecker, CollisionQuery, HeldPart
+from lerobot_juicer.datagen.primitives.geometry import RayCaster, part_mesh
+from lerobot_juicer.datagen.primitives.grasp import GraspConfig, grasp_candidates
+from lerobot_juicer.datagen.primitives.motions import (
+    ArmIK,
+    CartesianConfig,
+    JointMotion,
+    cartesian_segment,
+    joint_motion_poses,
+)
+from lerobot_juicer.datagen.primitives.placement import PlacementConfig, goal_part_poses, placement_poses
+from lerobot_juicer.datagen.primitives.planner import (
+    JointPlanner,
+    PlannerConfig,
+    TimingConfig,
+    densify,
+    time_parametrize,
+)
+from lerobot_juicer.datagen.primitives.poses import make_pose, pose_from_quat, rotation_about
+from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+from lerobot_juicer.envs.tasks.peg_in_hole import PEG_HALF
+
+
+@pytest.fixture(scope="module")
+def peg_env():
+    env = JuicerAssemblyEnv(task="peg_in_hole", robot="so100", obs_type="state")
+    env.reset(seed=0)
+    return env
+
+
+@pytest.fixture(scope="module")
+def checker(peg_env):
+    checker = CollisionChecker(peg_env.model, peg_env.robot)
+    checker.sync(peg_env.data)
+    return checker
+
+
+@pytest.fixture(scope="module")
+def ik(peg_env):
+    return ArmIK(peg_env.robot)
+
+
+def _wall(gap: bool):
+    """2-D unit square with a wall at x = 0.5, optionally with a gap at y > 0.8."""
+
+    def valid(q):
+        in_wall = abs(q[0] - 0.5) < 0.05
+        return not (in_wall and (not gap or q[1] < 0.8))
+
+    return valid
+
+
+BOX = np.array([[0.0, 1.0], [0.0, 1.0]])
+
+
+# ---------------------------------------------------------------- planner
+def test_planner_finds_a_path_through_the_gap_and_every_interpolated_state_is_valid():
+    valid = _wall(gap=True)
+    result = JointPlanner(BOX, valid, PlannerConfig(time_limit=1.0, seed=1)).plan([0.1, 0.1], [0.9, 0.1])
+    path = result.path
+    assert np.allclose(path[0], [0.1, 0.1]) and np.allclose(path[-1], [0.9, 0.1])
+    assert all(valid(q) for q in densify(path, 0.002))
+    assert max(q[1] for q in path) > 0.8  # it went through the gap
+
+
+def test_planner_respects_its_time_limit_and_fails_on_an_impossible_goal():
+    cfg = PlannerConfig(time_limit=0.3, attempts=2, simplify_time=0.05)
+    begin = time.perf_counter()
+    with pytest.raises(PlanningFailed, match="no valid path"):
+        JointPlanner(BOX, _wall(gap=False), cfg).plan([0.1, 0.1], [0.9, 0.1])
+    assert time.perf_counter() - begin < cfg.attempts * cfg.time_limit + 1.0
+    with pytest.raises(PlanningFailed, match="goal configuration in collision"):
+        JointPlanner(BOX, _wall(gap=True), cfg).plan([0.1, 0.1], [0.5, 0.1])
+    with pytest.raises(ValueError, match="RRTConnect"):
+        JointPlanner(BOX, _wall(gap=True), PlannerConfig(planner="nope"))
+
+
+def test_arm_plan_in_the_scene_is_collision_free(peg_env, checker, ik):
+    """From home to a pose just above the far side of the hole block, checked at every 5 mrad."""
+    home = peg_env.data.qpos[peg_env._qadr].copy()
+    hole = pose_from_quat(*peg_env.part_poses()["hole_block"])[:3, 3]
+    down = np.column_stack([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    q_goal = ik.solve(make_pose(hole + [0.0, 0.0, 0.06], down), [home[:-1]])
+    assert q_goal is not None
+    gripper = home[-1]
+
+    def valid(q):
+        return checker.is_valid(np.append(q, gripper))
+
+    bounds = peg_env.robot.sim_ranges[:-1]
+    path = JointPlanner(bounds, valid, PlannerConfig(seed=0)).plan(home[:-1], q_goal).path
+    assert all(valid(q) for q in densify(path, 0.005))
+    timing = TimingConfig(max_velocity=1.0)
+    samples = time_parametrize(path, timing)
+    assert np.allclose(samples[-1], q_goal)
+    assert np.max(np.abs(np.diff(samples, axis=0))) * timing.fps <= timing.max_velocity + 1e-6
+    assert all(valid(q) for q in samples)
+
+
+def test_time_parametrisation_limits_speed_and_starts_slow():
+    path = np.array([[0.0, 0.0], [1.0, 0.5], [1.0, 2.0]])
+    timing = TimingConfig(fps=30, max_velocity=0.8, max_acceleration=1.5)
+    q = time_parametrize(path, timing)
+    speed = np.max(np.abs(np.diff(np.vstack([path[:1], q]), axis=0)), axis=1) * timing.fps
+    assert speed.max() <= timing.max_velocity + 1e-6
+    assert speed[0] < 0.1 and np.allclose(q[-1], path[-1])
+
+
+# ---------------------------------------------------------------- collision checking
+def test_collision_checker_carries_the_held_part_and_ignores_the_grip(peg_env, checker, ik):
+    peg = pose_from_quat(*peg_env.part_poses()["peg"])
+    down = np.column_stack([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    tcp = make_pose(peg[:3, 3] + [0.0, 0.0, 0.06], down)
+    q = ik.solve(tcp, [peg_env.data.qpos[peg_env._qadr][:-1]])
+    assert q is not None
+    q_full = np.append(q, 0.0)
+    assert checker.is_valid(q_full)
+    # A part held 20 cm below the tcp goes through the table: a collision of the held part.
+    low = HeldPart("peg", make_pose([0.0, 0.0, 0.2]))
+    assert ("peg", "world") in {tuple(sorted(p)) for p in checker.collisions(q_full, CollisionQuery(low))}
+    # Held between the jaws: the fingers touch it, and that is the grip, not a collision.
+    between = HeldPart("peg", make_pose([0.0, 0.0, 0.0]))
+    assert checker.is_valid(q_full, CollisionQuery(between))
+    # Checking never moves the simulation, and the scratch scene forgets a carried part afterwards.
+    assert np.allclose(peg_env.part_poses()["peg"][0], peg[:3, 3])
+    checker.set_configuration(q_full)
+    assert np.allclose(checker.data.body("part/peg").xpos, peg[:3, 3])
+
+
+# ---------------------------------------------------------------- geometry and grasps
+def test_part_mesh_matches_the_geoms(peg_env):
+    mesh = part_mesh(peg_env.model, "peg")
+    assert np.allclose(mesh.bounds, [np.negative(PEG_HALF), PEG_HALF])
+    leg_env = JuicerAssemblyEnv(task="one_leg", robot="so100", obs_type="state")
+    leg = part_mesh(leg_env.model, "leg")
+    assert leg.is_watertight and np.isclose(leg.bounds[1, 2], 0.035)
+
+
+def _grasps(env, seed):
+    caster = RayCaster(part_mesh(env.model, "peg"))
+    return grasp_candidates(caster, "peg", env.robot, np.random.default_rng(seed), GraspConfig(n_points=200))
+
+
+def test_grasp_sampling_is_deterministic_under_a_seed_and_differs_across_seeds(peg_env):
+    a, b, c = _grasps(peg_env, 0), _grasps(peg_env, 0), _grasps(peg_env, 1)
+    assert len(a) > 20
+    assert all(np.array_equal(x.part_from_tcp, y.part_from_tcp) for x, y in zip(a, b, strict=True))
+    assert not np.allclose(a[0].part_from_tcp, c[0].part_from_tcp)
+
+
+def test_grasps_are_antipodal_and_put_the_fixed_jaw_on_the_face(peg_env):
+    g = peg_env.robot.gripper
+    for grasp in _grasps(peg_env, 3)[:30]:
+        closing = grasp.part_from_tcp[:3, 0]
+        axis = int(np.argmax(np.abs(closing)))  # a box is squeezed between two opposite faces
+        assert abs(closing[axis]) >= GraspConfig().antipodal_cos and axis < 2  # 14 mm sides, not 50 mm
+        assert np.isclose(grasp.width, 2 * PEG_HALF[axis] / abs(closing[axis]), atol=1e-6)
+        fixed_face = grasp.part_from_tcp[:3, 3] - closing * g.closed_gap / 2
+        assert np.isclose(abs(fixed_face[axis]), PEG_HALF[axis] + GraspConfig().jaw_clearance, atol=1.5e-3)
+
+
+def test_placement_puts_the_part_at_the_assembled_pose_for_each_symmetry(peg_env):
+    assembly = peg_env.task_impl.assemblies[0]
+    parent = pose_from_quat(*peg_env.part_poses()["hole_block"])
+    goals = goal_part_poses(assembly, parent)
+    assert len(goals) == 4  # a square peg fits four ways
+    part_from_tcp = make_pose([0.0, 0.0, 0.02], rotation_about([1, 0, 0], np.pi))
+    cfg = PlacementConfig(release_height=0.0)
+    for goal in goals:
+        place, pre = placement_poses(goal, part_from_tcp, cfg)
+        part_at_place = place @ np.linalg.inv(part_from_tcp)
+        assert np.allclose(part_at_place[:3, 3], parent[:3, 3] + [0.0, 0.0, PEG_HALF[2]])
+        assert np.allclose(pre[:3, 3] - place[:3, 3], [0.0, 0.0, cfg.approach_distance])
+
+
+# ---------------------------------------------------------------- motions
+def test_revolute_motion_traces_an_arc_about_the_axis():
+    origin, axis = np.array([0.3, 0.1, 0.2]), np.array([0.0, 0.0, 1.0])
+    start = make_pose(origin + [0.1, 0.0, 0.05], rotation_about([1, 0, 0], 0.3))
+    motion = JointMotion("revolute", tuple(axis), np.pi / 2, tuple(origin))
+    poses = joint_motion_poses(start, motion, 20)
+    radii = [np.linalg.norm((p[:3, 3] - origin)[:2]) for p in poses]
+    assert np.allclose(radii, 0.1) and np.allclose([p[2, 3] for p in poses], start[2, 3])
+    assert np.allclose(poses[-1][:3, 3], origin + [0.0, 0.1, 0.05])  # a quarter turn, counter-clockwise
+    assert np.allclose(poses[-1][:3, :3], rotation_about(axis, np.pi / 2) @ start[:3, :3])
+    angles = np.unwrap([np.arctan2(*(p[:3, 3] - origin)[1::-1]) for p in poses])
+    assert np.all(np.diff(angles) > 0)
+
+
+def test_prismatic_motion_traces_a_line_with_fixed_orientation():
+    start = make_pose([0.2, 0.0, 0.1], rotation_about([0, 1, 0], 0.5))
+    poses = joint_motion_poses(start, JointMotion("prismatic", (0.0, 2.0, 0.0), 0.08), 10)
+    offsets = np.array([p[:3, 3] - start[:3, 3] for p in poses])
+    assert np.allclose(offsets[:, [0, 2]], 0.0) and np.isclose(offsets[-1, 1], 0.08)
+    assert all(np.allclose(p[:3, :3], start[:3, :3]) for p in poses)
+    with pytest.raises(ValueError, match="revolute"):
+        joint_motion_poses(start, JointMotion("helical", (0, 0, 1), 1.0), 5)
+
+
+def test_cartesian_segment_follows_a_straight_line(peg_env, ik):
+    q0 = peg_env.data.qpos[peg_env._qadr][:-1]
+    start = ik.forward(q0)
+    goal = start.copy()
+    goal[:3, 3] += [0.03, 0.0, -0.04]  # in the arm's vertical plane: a 5-DoF arm keeps its orientation
+    q = cartesian_segment(ik, q0, goal, CartesianConfig(linear_speed=0.05))
+    pts = np.array([ik.forward(x)[:3, 3] for x in q])
+    direction = (goal[:3, 3] - start[:3, 3]) / np.linalg.norm(goal[:3, 3] - start[:3, 3])
+    rel = pts - start[:3, 3]
+    off_line = rel - np.outer(rel @ direction, direction)
+    assert np.max(np.linalg.norm(off_line, axis=1)) < 2e-3
+    assert np.linalg.norm(pts[-1] - goal[:3, 3]) < 2e-3
+    unreachable = goal.copy()
+    unreachable[:3, 3] = [1.0, 0.0, 0.5]
+    with pytest.raises(PlanningFailed):
+        cartesian_segment(ik, q0, unreachable, CartesianConfig())
+
+
+def test_grasp_finger_contact_is_allowed_only_when_asked(peg_env, checker):
+    assert frozenset((FINGERS, "peg")) in CollisionQuery.allowing(None, ("peg", FINGERS)).allowed
