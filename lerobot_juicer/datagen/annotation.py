@@ -64,14 +64,16 @@ def write_bottlenecks(dataset, marks: dict[int, list[int]]):
     flags = np.array([[(int(e), int(f)) in wanted] for e, f in zip(episodes, frames, strict=True)], np.int64)
     root, repo_id = Path(dataset.root), dataset.repo_id
     staging = root.with_name(root.name + ".annotating")
+    stripped = root.with_name(root.name + ".unflagged")
     backup = root.with_name(root.name + ".before-annotation")
-    for path in (staging, backup):
+    for path in (staging, stripped, backup):
         if path.exists():
             shutil.rmtree(path)
+    if BOTTLENECK in dataset.features:  # LeRobot refuses to add a feature that exists: drop it first
+        dataset = modify_features(dataset, remove_features=[BOTTLENECK], output_dir=stripped, repo_id=repo_id)
     modify_features(
         dataset,
         add_features={BOTTLENECK: (flags, dict(BOTTLENECK_INFO))},
-        remove_features=[BOTTLENECK] if BOTTLENECK in dataset.features else None,
         output_dir=staging,
         repo_id=repo_id,
     )
@@ -81,6 +83,8 @@ def write_bottlenecks(dataset, marks: dict[int, list[int]]):
     root.rename(backup)
     staging.rename(root)
     shutil.rmtree(backup)
+    if stripped.exists():
+        shutil.rmtree(stripped)
     return load_dataset(repo_id, root)
 
 
@@ -88,10 +92,10 @@ def write_bottlenecks(dataset, marks: dict[int, list[int]]):
 class AutoAnnotationConfig:
     """How bottlenecks are found in a recorded episode (per task; defaults suit the assembly tasks)."""
 
-    # Gripper command (0–100) below which the gripper counts as closing, and how many frames before the
-    # close starts the bottleneck is placed (the precise pre-grasp pose).
-    close_threshold: float = 20.0
-    frames_before_close: int = 3
+    # Drop of the gripper command (0–100 units per frame) that marks closing, and how many frames before
+    # the close starts the bottleneck is placed: the precise pre-grasp pose, jaws still open.
+    close_drop: float = 0.5
+    frames_before_close: int = 2
     # The held part's horizontal distance to its assembled position (m) under which an insertion begins.
     insertion_radius: float = 0.006
     # Height above the assembled position (m) under which the insertion counts as begun.
@@ -111,7 +115,7 @@ def propose_episode_bottlenecks(
     from lerobot_juicer.envs.tasks.base import relative_pose
 
     marks: list[int] = []
-    closing = gripper < cfg.close_threshold
+    closing = np.concatenate([[False], np.diff(gripper) < -cfg.close_drop])
     starts = np.flatnonzero(closing[1:] & ~closing[:-1]) + 1
     marks += [max(0, int(s) - cfg.frames_before_close) for s in starts]
     for assembly in env.task_impl.assemblies:

@@ -1,0 +1,362 @@
+"""`juicer-augment`: JUICER's backward trajectory augmentation (Algorithm 1) around annotated bottlenecks.
+
+For each output episode: reset the simulation to a bottleneck state of a demonstration, move the end
+effector away along an interpolated path (linear in position, slerp in rotation) through IK, reverse
+the executed actions into a correction, then — from the perturbed state — execute the correction and
+the demonstration's remaining actions up to a check point. The candidate is kept only if every part
+is where the demonstration had it at the check point (within ε): perturbations that knock a part or
+drop the grasp are discarded and counted by reason.
+
+    juicer-augment --source=outputs/demos --num_episodes=100 --repo_id=me/one_leg_aug
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import draccus
+import numpy as np
+
+from lerobot_juicer.datagen.annotation import BOTTLENECK, read_bottlenecks, require_sim_state
+from lerobot_juicer.datagen.episode import Episode, Frame, PlanningFailed, Source
+from lerobot_juicer.datagen.runner import GenerationConfig, GenerationReport, generate
+
+logger = logging.getLogger(__name__)
+
+DEFAULT_COLUMNS = {"timestamp", "frame_index", "episode_index", "index", "task_index"}
+REFERENCE_REACH = 0.385  # SO-100: perturbation radii below are for this arm and scale with reach
+
+
+@dataclass
+class PerturbationConfig:
+    # Distance of the perturbed end-effector position from the bottleneck (m, for an SO-100-sized arm;
+    # scaled by the robot's reach).
+    radius: tuple[float, float] = (0.015, 0.04)
+    # Polar angle from straight up (deg): 0 = lift, 90 = sideways. Azimuth range (deg).
+    polar_deg: tuple[float, float] = (0.0, 60.0)
+    azimuth_deg: tuple[float, float] = (0.0, 360.0)
+    # Maximum rotation of the end effector about a random axis (deg).
+    rotation_deg: float = 10.0
+    # Largest end-effector step per control step (m): sets how many interpolated steps the motion has.
+    max_step: float = 0.003
+    # Check point: this many steps after the demonstration's next gripper change past the bottleneck.
+    check_steps: int = 10
+    # Gripper command change (0–100 units) that counts as a gripper change.
+    gripper_change: float = 10.0
+    # Acceptance ε: every part within this distance (m) and angle (deg) of the demonstration's state.
+    pos_tol: float = 0.01
+    rot_tol_deg: float = 10.0
+    # IK must put the tcp within this distance (m) of every interpolated pose, else it is unreachable.
+    reach_tol: float = 0.004
+
+
+@dataclass
+class AugmentConfig(GenerationConfig):
+    # Source dataset: a local dataset folder, or a Hub repo id (downloaded; needs network).
+    source: str = ""
+    perturbation: PerturbationConfig = field(default_factory=PerturbationConfig)
+    repo_id: str = "local/juicer_augmented"
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    offset: np.ndarray  # world-frame tcp translation (m)
+    rotation: np.ndarray  # 3x3 world-frame rotation applied to the tcp orientation
+
+
+def sample_perturbation(rng: np.random.Generator, cfg: PerturbationConfig, reach: float) -> Perturbation:
+    scale = reach / REFERENCE_REACH
+    r = rng.uniform(*cfg.radius) * scale
+    theta = np.deg2rad(rng.uniform(*cfg.polar_deg))
+    phi = np.deg2rad(rng.uniform(*cfg.azimuth_deg))
+    offset = r * np.array([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
+    axis = rng.normal(size=3)
+    return Perturbation(
+        offset, _axis_angle(axis, np.deg2rad(rng.uniform(-cfg.rotation_deg, cfg.rotation_deg)))
+    )
+
+
+def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
+    axis = np.asarray(axis, float) / max(np.linalg.norm(axis), 1e-12)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
+
+
+def _slerp_matrix(r0: np.ndarray, r1: np.ndarray, t: float) -> np.ndarray:
+    """Rotation a fraction t of the way from r0 to r1 (geodesic)."""
+    rel = r0.T @ r1
+    angle = np.arccos(np.clip((np.trace(rel) - 1) / 2, -1.0, 1.0))
+    if angle < 1e-9:
+        return r0.copy()
+    axis = np.array([rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1]]) / (
+        2 * np.sin(angle)
+    )
+    return r0 @ _axis_angle(axis, t * angle)
+
+
+def check_point(gripper: np.ndarray, bottleneck: int, cfg: PerturbationConfig) -> int:
+    """Frame index where the augmented episode is compared with the demonstration."""
+    changed = np.flatnonzero(np.abs(gripper[bottleneck:] - gripper[bottleneck]) > cfg.gripper_change)
+    end = len(gripper) - 1
+    return end if changed.size == 0 else min(end, bottleneck + int(changed[0]) + cfg.check_steps)
+
+
+def parts_match(env, demo_state: np.ndarray, cfg: PerturbationConfig) -> tuple[bool, str]:
+    """Compare every movable part's pose now with the demonstration's at the check point."""
+    import mujoco
+
+    now = env.part_poses()
+    saved = env.get_state()
+    env.set_state(demo_state)
+    demo = env.part_poses()
+    env.set_state(saved)
+    for name in env.task_impl.movable_parts:
+        (p, q), (pd, qd) = now[name], demo[name]
+        err = np.linalg.norm(p - pd)
+        if err > cfg.pos_tol:
+            logger.debug("%s off by %.1f mm at the check point", name, 1000 * err)
+            return False, f"{name} not where the demonstration had it (position)"
+        dq = np.zeros(4)
+        neg = np.zeros(4)
+        mujoco.mju_negQuat(neg, qd)
+        mujoco.mju_mulQuat(dq, neg, q)
+        angle = np.rad2deg(2 * np.arccos(min(1.0, abs(dq[0]))))
+        if angle > cfg.rot_tol_deg:
+            logger.debug("%s turned %.1f° at the check point", name, angle)
+            return False, f"{name} not where the demonstration had it (rotation)"
+    return True, ""
+
+
+class SourceEpisodes:
+    """The source demonstrations as arrays (states, actions, tasks), loaded once per worker."""
+
+    def __init__(self, root: Path, repo_id: str):
+        from lerobot_juicer.datagen.annotation import load_dataset
+
+        dataset = load_dataset(repo_id, root)
+        require_sim_state(dataset)
+        self.bottlenecks = read_bottlenecks(dataset)
+        table = dataset.hf_dataset.select_columns(["episode_index", "sim_state", "action", "task_index"])
+        table = table.with_format("numpy")[:]
+        self._episodes = np.asarray(table["episode_index"])
+        self._states = np.asarray(table["sim_state"])
+        self._actions = np.asarray(table["action"], dtype=np.float64)
+        tasks = dataset.meta.tasks
+        index_to_task = {int(i): t for t, i in zip(tasks.index, tasks["task_index"], strict=True)}
+        self._tasks = [index_to_task[int(i)] for i in np.asarray(table["task_index"]).reshape(-1)]
+
+    def episode(self, ep: int) -> tuple[np.ndarray, np.ndarray, list[str]]:
+        rows = np.flatnonzero(self._episodes == ep)
+        return self._states[rows], self._actions[rows], [self._tasks[i] for i in rows]
+
+
+def bottleneck_pairs(bottlenecks: dict[int, list[int]], seed: int) -> list[tuple[int, int]]:
+    """Every (episode, bottleneck frame) once, in a seeded order: output episode i uses pair i mod n,
+    which balances the output across bottlenecks."""
+    pairs = [(ep, f) for ep, frames in sorted(bottlenecks.items()) for f in frames]
+    order = np.random.default_rng(seed).permutation(len(pairs))
+    return [pairs[i] for i in order]
+
+
+@dataclass
+class AugmentSource:
+    """Picklable episode source for the runner: one augmentation attempt per call."""
+
+    root: Path
+    repo_id: str
+    cfg: PerturbationConfig
+    pair_seed: int
+    action_space: str = "joint"
+    perturbation_override: Perturbation | None = None  # tests: a constructed perturbation
+    _data: SourceEpisodes | None = field(default=None, repr=False)
+    _pairs: list | None = field(default=None, repr=False)
+
+    def _load(self) -> None:
+        if self._data is None:
+            self._data = SourceEpisodes(self.root, self.repo_id)
+            if not self._data.bottlenecks:
+                raise ValueError(
+                    f"no bottlenecks annotated in {self.root}: run `juicer-annotate --auto=true "
+                    f"--repo_id={self.repo_id} --root={self.root}` (or mark them in its web page)"
+                )
+            self._pairs = bottleneck_pairs(self._data.bottlenecks, self.pair_seed)
+
+    def __call__(self, env, seed: int, index: int) -> Episode:
+        self._load()
+        ep, b = self._pairs[index % len(self._pairs)]
+        states, actions, tasks = self._data.episode(ep)
+        rng = np.random.default_rng(seed)
+        perturbation = self.perturbation_override or sample_perturbation(rng, self.cfg, env.robot.reach)
+        env.reset(seed=seed)
+        env.set_state(states[b])
+        held_target = env.robot.to_real(
+            env.data.ctrl[env._act]
+        )  # what the arm was tracking at the bottleneck
+        executed = self._move_away(env, perturbation, held_target)
+        obs = env._observation()
+        # Back through the executed waypoints to the bottleneck's target, then the demonstration from b on.
+        correction = [*executed[-2::-1], held_target]
+        check = check_point(actions[:, -1], b, self.cfg)
+        plan = [(a, self._recorded(env, a), b, 0) for a in correction]
+        plan += [(self._joint_target(env, actions[t]), actions[t], t, int(t == b)) for t in range(b, check)]
+        frames: list[Frame] = []
+        for joint_target, recorded, src_frame, at_bottleneck in plan:
+            frames.append(
+                Frame(
+                    obs,
+                    recorded,
+                    env.get_state(),
+                    tasks[src_frame],
+                    extras={"source_frame": src_frame, BOTTLENECK: at_bottleneck},
+                )
+            )
+            obs, _, _, _, info = env.step(joint_target)
+            if "failure_reason" in info:
+                return self._episode(frames, False, seed, ep, b, perturbation, "simulation unstable")
+        ok, reason = parts_match(env, states[check], self.cfg)
+        return self._episode(frames, ok, seed, ep, b, perturbation, reason)
+
+    def _move_away(self, env, perturbation: Perturbation, held_target: np.ndarray) -> list[np.ndarray]:
+        """Drive the tcp to the perturbed pose in small interpolated steps; return the joint targets used."""
+        site = env.data.site("robot/tcp")
+        p0, r0 = site.xpos.copy(), site.xmat.reshape(3, 3).copy()
+        p1, r1 = p0 + perturbation.offset, perturbation.rotation @ r0
+        n = max(3, int(np.ceil(np.linalg.norm(perturbation.offset) / self.cfg.max_step)))
+        ik = env._get_ik()
+        executed = []
+        for k in range(1, n + 1):
+            t = k / n
+            goal = p0 + t * (p1 - p0)
+            q_arm = ik.solve(env.data.qpos[env._qadr], goal, _slerp_matrix(r0, r1, t))
+            solved, _ = ik.forward(np.concatenate([q_arm, env.data.qpos[env._qadr[-1:]]]))
+            if np.linalg.norm(solved - goal) > self.cfg.reach_tol:  # kinematics, not contact: the arm can't
+                raise PlanningFailed("perturbed pose unreachable")
+            target = env.robot.to_real(np.concatenate([q_arm, [0.0]]))
+            target[-1] = held_target[-1]  # the gripper keeps doing what it did at the bottleneck
+            env.step(target)
+            executed.append(target)
+        return executed
+
+    def _recorded(self, env, joint_target: np.ndarray) -> np.ndarray:
+        """A joint target in the dataset's action space (ee datasets: the tcp pose it commands)."""
+        if self.action_space == "joint":
+            return joint_target
+        from lerobot_juicer.envs.ik import matrix_to_rot6d
+
+        pos, rot = env._get_ik().forward(env.robot.to_sim(joint_target))
+        return np.concatenate([pos, matrix_to_rot6d(rot), joint_target[-1:]])
+
+    def _joint_target(self, env, dataset_action: np.ndarray) -> np.ndarray:
+        if self.action_space == "joint":
+            return dataset_action
+        from lerobot_juicer.envs.ik import rot6d_to_matrix
+
+        q_arm = env._get_ik().solve(
+            env.data.qpos[env._qadr], dataset_action[:3], rot6d_to_matrix(dataset_action[3:9])
+        )
+        target = env.robot.to_real(np.concatenate([q_arm, [0.0]]))
+        target[-1] = dataset_action[-1]
+        return target
+
+    @staticmethod
+    def _episode(frames, ok, seed, ep, b, perturbation, reason) -> Episode:
+        meta = {
+            "source_episode": int(ep),
+            "bottleneck_frame": int(b),
+            "perturbation_m": float(np.linalg.norm(perturbation.offset)),
+        }
+        if not ok:
+            meta["failure_reason"] = reason
+        return Episode(frames=frames, success=ok, source=Source.AUGMENTED, seed=seed, metadata=meta)
+
+
+def resolve_source(source: str) -> tuple[Path, str]:
+    """A local dataset folder, or a Hub id fetched into the local cache (clear error when offline)."""
+    path = Path(source)
+    if path.exists():
+        import json
+
+        info = path / "meta" / "info.json"
+        if not info.exists():
+            raise FileNotFoundError(f"{path} is not a LeRobotDataset folder (no meta/info.json)")
+        json.loads(info.read_text())
+        return path, f"local/{path.name}"
+    if not source:
+        raise ValueError("--source is required: a local dataset folder or a Hub repo id")
+    try:
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        dataset = LeRobotDataset(source)
+    except Exception as e:
+        raise RuntimeError(
+            f"could not load source dataset {source!r} from the Hub ({e}); offline, pass a local "
+            "dataset folder instead"
+        ) from e
+    return Path(dataset.root), source
+
+
+def output_features(root: Path, repo_id: str) -> dict[str, dict]:
+    """The source's features (minus LeRobot's bookkeeping columns), so outputs merge with their source."""
+    from lerobot_juicer.datagen.annotation import BOTTLENECK_INFO, load_dataset
+
+    features = {}
+    for key, ft in load_dataset(repo_id, root).features.items():
+        if key in DEFAULT_COLUMNS:
+            continue
+        ft = {k: v for k, v in ft.items() if k != "info"}
+        if ft["dtype"] == "video":
+            ft["info"] = {"is_depth_map": False}
+        features[key] = {**ft, "shape": tuple(ft["shape"])}
+    features.setdefault(BOTTLENECK, dict(BOTTLENECK_INFO))
+    return features
+
+
+def run(cfg: AugmentConfig, perturbation_override: Perturbation | None = None) -> GenerationReport:
+    from lerobot_juicer.datagen.annotation import load_dataset
+    from lerobot_juicer.datagen.writer import read_env_config
+
+    root, repo_id = resolve_source(cfg.source)
+    dataset = load_dataset(repo_id, root)
+    require_sim_state(dataset)
+    if not read_bottlenecks(dataset):
+        raise ValueError(
+            f"no bottlenecks annotated in {root}: run `juicer-annotate --auto=true "
+            f"--repo_id={repo_id} --root={root}` (or mark them in its web page)"
+        )
+    env_kwargs = {**read_env_config(root), "terminate_on_success": False, "action_space": "joint"}
+    names = dataset.features["action"]["names"]
+    from lerobot_juicer.envs.robot_catalog import get_robot
+
+    robot = get_robot(env_kwargs["robot"])
+    action_space = "joint" if list(names) == robot.feature_names else "ee"
+    source = AugmentSource(root, repo_id, cfg.perturbation, cfg.seed, action_space, perturbation_override)
+    return generate(
+        cfg,
+        env_kwargs,
+        output_features(root, repo_id),
+        dataset.meta.fps,
+        dataset.meta.robot_type or robot.name,
+        source,
+        generator="juicer-augment",
+        card_details={"source": cfg.source, "perturbation": vars(cfg.perturbation)},
+        state_size=dataset.features["sim_state"]["shape"][0],
+    )
+
+
+def main() -> None:
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    logging.getLogger("lerobot").setLevel(logging.WARNING)
+    report = run(draccus.parse(AugmentConfig))
+    logger.info(
+        "accepted %d of %d candidates (%.0f%%); rejections: %s",
+        report.successes,
+        report.attempts,
+        100 * report.success_rate,
+        report.failure_reasons or "none",
+    )
+
+
+if __name__ == "__main__":
+    main()

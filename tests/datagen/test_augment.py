@@ -1,0 +1,110 @@
+import numpy as np
+import pytest
+from lerobot.datasets.aggregate import aggregate_datasets
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from lerobot_juicer.datagen.annotation import BOTTLENECK, load_dataset, read_bottlenecks, write_bottlenecks
+from lerobot_juicer.datagen.augment import AugmentConfig, Perturbation, PerturbationConfig, run
+from lerobot_juicer.datagen.writer import env_from_dataset
+
+
+def _augment(source, out, n=3, seed=0, override=None, **pert):
+    cfg = AugmentConfig(
+        source=str(source),
+        num_episodes=n,
+        root=out,
+        seed=seed,
+        max_attempts=1,
+        keep_failures=False,
+        perturbation=PerturbationConfig(**pert),
+    )
+    return run(cfg, perturbation_override=override)
+
+
+def test_auto_annotation_marks_the_grasp_and_the_insertion(annotated_peg_demos):
+    marks = read_bottlenecks(load_dataset("local/peg_demos", annotated_peg_demos))
+    assert set(marks) == {0, 1}
+    for frames in marks.values():
+        assert len(frames) == 2  # before the gripper closes, and as the peg starts into the hole
+        grasp, insertion = frames
+        assert 40 <= grasp <= 70 and insertion > grasp + 50
+
+
+def test_augmented_episode_starts_perturbed_and_matches_the_source_at_the_check_point(
+    annotated_peg_demos, tmp_path
+):
+    report = _augment(annotated_peg_demos, tmp_path / "aug", n=2, radius=(0.03, 0.03))
+    assert report.successes >= 1
+    aug = LeRobotDataset("local/juicer_augmented", root=tmp_path / "aug")
+    src = load_dataset("local/peg_demos", annotated_peg_demos)
+    env = env_from_dataset(annotated_peg_demos, obs_type="state")
+    ep0 = aug.meta.episodes
+    first = aug[int(ep0["dataset_from_index"][0])]
+    source_ep, bottleneck = int(first["source_episode"].item()), int(first["source_frame"].item())
+    assert first["source"] == "augmented"
+    src_row = int(src.meta.episodes["dataset_from_index"][source_ep]) + bottleneck
+    env.set_state(src[src_row]["sim_state"].numpy())
+    tcp_bottleneck = env.data.site("robot/tcp").xpos.copy()
+    env.set_state(first["sim_state"].numpy())
+    tcp_start = env.data.site("robot/tcp").xpos.copy()
+    # Starts away from the bottleneck by about the sampled distance (IK and tracking within a few mm).
+    assert np.linalg.norm(tcp_start - tcp_bottleneck) == pytest.approx(0.03, abs=0.006)
+    # A frame carries the bottleneck flag where the correction hands over to the demonstration.
+    last = int(ep0["dataset_to_index"][0]) - 1
+    flags = [int(aug[i][BOTTLENECK].item()) for i in range(int(ep0["dataset_from_index"][0]), last + 1)]
+    assert sum(flags) == 1
+
+
+def test_a_perturbation_that_knocks_a_part_is_rejected(annotated_peg_demos, tmp_path):
+    dataset = load_dataset("local/peg_demos", annotated_peg_demos)
+    grasp = read_bottlenecks(dataset)[1][0]  # episode 1's pre-grasp state: open jaws around the standing peg
+    write_bottlenecks(dataset, {1: [grasp]})
+    # Sweeping 4 cm diagonally at that height drags the peg over; the correction cannot stand it back up.
+    sweep = Perturbation(offset=np.array([0.03, 0.03, -0.01]), rotation=np.eye(3))
+    report = _augment(annotated_peg_demos, tmp_path / "knock", n=1, override=sweep)
+    assert report.successes == 0
+    assert report.failure_reasons == {"peg not where the demonstration had it (position)": 1}
+    # The same bottleneck with a clean 2 cm lift is accepted: the rejection is the knock's doing.
+    lift = Perturbation(offset=np.array([0.0, 0.0, 0.02]), rotation=np.eye(3))
+    assert _augment(annotated_peg_demos, tmp_path / "lift", n=1, override=lift).successes == 1
+
+
+def test_seed_reproduces_the_output(annotated_peg_demos, tmp_path):
+    a = _augment(annotated_peg_demos, tmp_path / "a", n=2, seed=3)
+    b = _augment(annotated_peg_demos, tmp_path / "b", n=2, seed=3)
+    assert a.successes == b.successes
+    da = LeRobotDataset("local/juicer_augmented", root=tmp_path / "a")
+    db = LeRobotDataset("local/juicer_augmented", root=tmp_path / "b")
+    assert da.num_frames == db.num_frames
+    sa = np.stack([da[i]["sim_state"].numpy() for i in range(0, da.num_frames, 7)])
+    sb = np.stack([db[i]["sim_state"].numpy() for i in range(0, db.num_frames, 7)])
+    np.testing.assert_array_equal(sa, sb)
+
+
+def test_output_merges_with_its_source(annotated_peg_demos, tmp_path):
+    _augment(annotated_peg_demos, tmp_path / "aug", n=2)
+    aggregate_datasets(
+        ["local/peg_demos", "local/juicer_augmented"],
+        "local/all",
+        roots=[annotated_peg_demos, tmp_path / "aug"],
+        aggr_root=tmp_path / "all",
+    )
+    merged = LeRobotDataset("local/all", root=tmp_path / "all")
+    aug = LeRobotDataset("local/juicer_augmented", root=tmp_path / "aug")
+    assert merged.num_episodes == 2 + aug.num_episodes
+    assert set(merged[merged.num_frames - 1]) >= {"sim_state", "source", BOTTLENECK}
+
+
+def test_errors_for_real_robot_data_and_missing_annotations(peg_demos, tmp_path):
+    with pytest.raises(ValueError, match="juicer-annotate"):
+        _augment(peg_demos, tmp_path / "aug")
+    from lerobot.datasets.dataset_tools import remove_feature
+
+    stripped = remove_feature(
+        load_dataset("local/peg_demos", peg_demos),
+        "sim_state",
+        output_dir=tmp_path / "real",
+        repo_id="local/real",
+    )
+    with pytest.raises(ValueError, match="simulation-recorded"):
+        _augment(stripped.root, tmp_path / "aug2")
