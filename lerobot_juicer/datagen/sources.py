@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from lerobot_juicer.datagen.episode import Episode, Source
 from lerobot_juicer.datagen.recorder import HoldPoseExpert, record_episode
 
@@ -18,12 +20,15 @@ class ExpertSource:
     max_steps: int | None = None
     stop_on_success: bool = True
     settle_steps: int = 5
+    # Action space written to the dataset: experts command joint targets; `ee` records the tcp pose
+    # those targets put the hand at (forward kinematics), for end-effector policies.
+    record_action_space: str = "joint"
     _expert: Any = field(default=None, repr=False)
 
     def __call__(self, env, seed: int, index: int = 0) -> Episode:
         if self._expert is None:
             self._expert = self.factory(env)
-        return record_episode(
+        episode = record_episode(
             env,
             self._expert,
             seed,
@@ -32,6 +37,22 @@ class ExpertSource:
             stop_on_success=self.stop_on_success,
             settle_steps=self.settle_steps,
         )
+        if getattr(self._expert, "discarded", False):  # a teleoperator threw this demonstration away
+            episode.success = False
+            episode.metadata["failure_reason"] = "discarded by the operator"
+        if self.record_action_space == "ee":
+            joint_targets_to_ee(env, episode)
+        return episode
+
+
+def joint_targets_to_ee(env, episode: Episode) -> None:
+    """Replace each frame's joint-target action by the `ee` action (xyz, 6-D rotation, gripper) it means."""
+    from lerobot_juicer.envs.ik import matrix_to_rot6d
+
+    ik = env._get_ik()
+    for frame in episode.frames:
+        pos, rot = ik.forward(env.robot.to_sim(frame.action))
+        frame.action = np.concatenate([pos, matrix_to_rot6d(rot), frame.action[-1:]])
 
 
 @dataclass(frozen=True)
