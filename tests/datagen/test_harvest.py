@@ -1,0 +1,87 @@
+"""Harvesting through LeRobot's rollout: successes kept, failures dropped, sim_state recorded."""
+
+import numpy as np
+import pytest
+import torch
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+from lerobot.processor import PolicyProcessorPipeline
+from lerobot.processor.converters import policy_action_to_transition, transition_to_policy_action
+
+from lerobot_juicer.datagen.harvest import HarvestConfig, HarvestSource, PolicyRef, load_policy
+from lerobot_juicer.datagen.quickstart import PegWaypointExpert
+from lerobot_juicer.datagen.runner import generate
+from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
+
+
+class ScriptedVectorPolicy(torch.nn.Module):
+    """Stands in for a trained policy: sub-env 0 follows the scripted expert (succeeds), the others hold."""
+
+    def __init__(self, vec):
+        super().__init__()
+        self.vec, self.experts = vec, None
+
+    def reset(self):
+        self.experts = None
+
+    def select_action(self, batch):
+        envs = [e.unwrapped for e in self.vec.envs]
+        if self.experts is None:
+            self.experts = [PegWaypointExpert() for _ in envs]
+            for expert, env in zip(self.experts, envs, strict=True):
+                expert.reset(env, None)
+        actions = [self.experts[0].act(None)]
+        actions[0] = actions[0] if actions[0] is not None else envs[0].joint_positions()
+        actions += [np.asarray(env.robot.home, float) for env in envs[1:]]
+        return torch.tensor(np.stack(actions), dtype=torch.float32)
+
+
+def test_harvest_keeps_only_successes_and_records_sim_state(tmp_path):
+    env_cfg = JuicerAssemblyEnvConfig(
+        task="peg_in_hole", observation_height=32, observation_width=32, episode_seconds=9.0
+    )
+    source = HarvestSource(PolicyRef("scripted"), env_cfg, batch_size=2, min_parts=0)
+    vec = env_cfg.create_envs(n_envs=2)["juicer_assembly"][0]
+    identity = PolicyProcessorPipeline(steps=[])
+    actions_as_is = PolicyProcessorPipeline(
+        steps=[], to_transition=policy_action_to_transition, to_output=transition_to_policy_action
+    )
+    source._loaded = (ScriptedVectorPolicy(vec), identity, actions_as_is, vec, identity, identity)
+    gen = HarvestConfig(num_episodes=2, root=tmp_path / "rollouts", env=env_cfg, batch_size=2)
+    from lerobot_juicer.datagen.demos import env_kwargs_for_generation
+
+    report = generate(
+        gen,
+        env_kwargs_for_generation(env_cfg),
+        env_cfg.dataset_features(),
+        30,
+        "so100_follower",
+        source,
+        generator="juicer-harvest",
+    )
+    assert report.attempts == 2 and report.episodes_written == 1  # the holding env failed and was dropped
+    ds = LeRobotDataset("local/juicer_rollouts", root=tmp_path / "rollouts")
+    assert ds.num_episodes == 1 and ds[0]["source"] == "rollout"
+    # The stored sim_state of a frame reproduces its stored joint observation.
+    from lerobot_juicer.datagen.writer import env_from_dataset
+
+    env = env_from_dataset(tmp_path / "rollouts", obs_type="state")
+    env.reset(seed=0)
+    row = ds[40]
+    env.set_state(row["sim_state"].numpy())
+    np.testing.assert_allclose(env.joint_positions(), row["observation.state"].numpy(), atol=1e-3)
+
+
+def test_mismatched_policy_features_are_named(tmp_path):
+    from tests.integration.test_lerobot_plugin import _save_tiny_diffusion_policy
+
+    state_cfg = JuicerAssemblyEnvConfig(task="peg_in_hole", obs_type="state")
+    _save_tiny_diffusion_policy(tmp_path / "p", state_cfg)
+    pixels_cfg = JuicerAssemblyEnvConfig(task="peg_in_hole", obs_type="pixels_agent_pos")
+    with pytest.raises(ValueError, match="observation.environment_state"):
+        load_policy(PolicyRef(str(tmp_path / "p")), pixels_cfg)
+
+
+def test_unfetchable_policy_is_a_clear_error(tmp_path):
+    with pytest.raises(RuntimeError, match="local pretrained_model folder"):
+        load_policy(PolicyRef("nobody/no_such_policy"), JuicerAssemblyEnvConfig())
+    assert not (tmp_path / "anything").exists()
