@@ -1,0 +1,45 @@
+"""The whole JUICER loop at a tiny size: every stage runs through the real tools and the report appears."""
+
+import json
+
+import pytest
+
+from lerobot_juicer.pipeline import STAGES, PipelineConfig, run
+
+
+@pytest.mark.slow
+def test_quick_pipeline_runs_end_to_end_and_resumes(tmp_path):
+    cfg = PipelineConfig(
+        task="peg_in_hole",
+        preset="quick",
+        output_dir=tmp_path / "p",
+        demos=2,
+        augment=2,
+        train_steps=20,
+        retrain_steps=20,
+        eval_episodes=1,
+        harvest_episodes=1,
+    )
+    state = run(cfg)
+    assert [name for name, _ in STAGES] == [k for k in state if not k.startswith("_")]
+    assert state["demos"]["episodes"] == 2 and state["augment"]["episodes"] >= 1
+    assert 0.0 <= state["eval_2"]["success"] <= 1.0
+    report = tmp_path / "p" / "report"
+    assert (report / "report.md").read_text().startswith("# JUICER pipeline: peg_in_hole")
+    assert (report / "success.png").stat().st_size > 1000 and (
+        report / "composition.png"
+    ).stat().st_size > 1000
+    assert list(report.glob("rollout_*.mp4")), "the final policy's rollout videos are in the report"
+    # A second run finds every stage done and repeats nothing.
+    again = run(cfg)
+    assert again == json.loads((tmp_path / "p" / "pipeline_state.json").read_text())
+    assert again["train_1"]["stage_seconds"] == state["train_1"]["stage_seconds"]
+
+
+def test_bad_preset_and_sizes_are_rejected(tmp_path):
+    with pytest.raises(ValueError, match="quick, paper"):
+        run(PipelineConfig(preset="huge", output_dir=tmp_path))
+    with pytest.raises(ValueError, match="--demos must be positive"):
+        run(PipelineConfig(demos=0, output_dir=tmp_path))
+    with pytest.raises(ValueError, match="so100"):
+        run(PipelineConfig(robot="ur10", output_dir=tmp_path))
