@@ -6,3 +6,4 @@ __version__ = "0.1.0"
 def register_all() -> None:
     """Register every policy and env type we ship with LeRobot's registries (idempotent)."""
     from lerobot_juicer.envs import configs as _env_configs  # noqa: F401
+    from lerobot_juicer.policies.juicer_dp import configuration_juicer_dp as _policy_config  # noqa: F401

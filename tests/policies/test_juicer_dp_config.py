@@ -1,0 +1,130 @@
+"""Configuration, registration, shipped JSON configs and processor pipelines of `juicer_dp`."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import draccus
+import pytest
+import torch
+from lerobot.configs import PreTrainedConfig
+from lerobot.configs.train import TrainPipelineConfig
+from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+from lerobot.processor import PolicyProcessorPipeline
+from lerobot.utils.constants import ACTION, OBS_STATE
+
+from lerobot_juicer.policies.juicer_dp.configuration_juicer_dp import JuicerDPConfig
+from lerobot_juicer.policies.juicer_dp.modeling_juicer_dp import JuicerDPPolicy
+from lerobot_juicer.policies.juicer_dp.processor_juicer_dp import JuicerTaskProcessorStep
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_registered_and_resolved_by_lerobot_conventions(make_config):
+    assert PreTrainedConfig.get_choice_class("juicer_dp") is JuicerDPConfig
+    assert get_policy_class("juicer_dp") is JuicerDPPolicy
+    pre, post = make_pre_post_processors(make_config())  # found as processor_juicer_dp.make_..._processors
+    assert any(isinstance(step, JuicerTaskProcessorStep) for step in pre.steps)
+
+
+def test_defaults_follow_the_issue():
+    config = JuicerDPConfig(device="cpu")
+    assert (config.n_obs_steps, config.horizon, config.n_action_steps) == (1, 32, 8)
+    assert tuple(config.down_dims) == (256, 512, 1024)
+    assert (config.num_train_timesteps, config.beta_schedule, config.prediction_type) == (
+        100,
+        "squaredcos_cap_v2",
+        "epsilon",
+    )
+    assert (config.inference_scheduler, config.num_inference_steps) == ("DDIM", 8)
+    assert config.pretrained_backbone_weights is None and config.image_pooling == "avg"
+    assert (config.image_feature_dim, config.text_feature_dim) == (128, 128)
+    assert config.text_encoder == "openai/clip-vit-base-patch32"
+    assert config.drop_n_last_frames == 32 - 8 - 1 + 1
+    assert config.observation_delta_indices == [0] and config.action_delta_indices == list(range(32))
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"horizon": 20}, r"`horizon` \(20\) must be divisible by 2 \*\* len\(down_dims\) = 8"),
+        ({"n_action_steps": 40}, r"`n_action_steps` \(40\) must be <= horizon"),
+        ({"image_pooling": "max"}, "`image_pooling` must be one of .* got 'max'"),
+        ({"pretrained_backbone_weights": "ResNet18_Weights.IMAGENET1K_V1"}, "use_group_norm=false"),
+        ({"vision_backbone": "vit_b_16"}, "ResNet, got 'vit_b_16'"),
+        ({"num_inference_steps": 0}, "`num_inference_steps` must be in .* got 0"),
+        ({"inference_scheduler": "Euler"}, "got 'Euler'"),
+        ({"color_jitter_hue": 0.7}, r"`color_jitter_hue` must be \[0, 0.5\], got 0.7"),
+        ({"use_language": True, "text_encoder": ""}, "`text_encoder` must name"),
+        ({"ema_decay": 1.0}, r"`ema_decay` must be in \(0, 1\), got 1.0"),
+        ({"crop_ratio": 0.0}, r"`crop_ratio` must be in \(0, 1\], got 0.0"),
+    ],
+)
+def test_invalid_values_are_named(overrides, message):
+    with pytest.raises(ValueError, match=message):
+        JuicerDPConfig(device="cpu", **overrides)
+
+
+def test_pretrained_backbone_with_batchnorm_is_accepted():
+    config = JuicerDPConfig(
+        device="cpu", pretrained_backbone_weights="ResNet18_Weights.IMAGENET1K_V1", use_group_norm=False
+    )
+    assert config.pretrained_backbone_weights.endswith("IMAGENET1K_V1")
+
+
+def test_config_module_imports_nothing_heavy():
+    """`import lerobot_policy_juicer` runs at every LeRobot start-up: the config may only add itself."""
+    code = (
+        "import sys; import lerobot.configs, lerobot.optim; before = set(sys.modules); "
+        "import lerobot_juicer.policies.juicer_dp.configuration_juicer_dp; "
+        "print(sorted({m.split('.')[0] for m in set(sys.modules) - before}))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert json.loads(out.strip().replace("'", '"')) == ["lerobot_juicer"]
+
+
+@pytest.mark.parametrize("name", ["juicer_dp_paper", "juicer_dp_cpu"])
+def test_shipped_train_configs_parse(name):
+    path = REPO_ROOT / "configs" / f"{name}.json"
+    with draccus.config_type("json"):
+        cfg = draccus.parse(TrainPipelineConfig, str(path), args=["--dataset.repo_id=local/any"])
+    assert isinstance(cfg.policy, JuicerDPConfig) and cfg.policy.type == "juicer_dp"
+    assert cfg.policy.push_to_hub is False
+    if name == "juicer_dp_paper":
+        assert (cfg.policy.horizon, cfg.policy.n_action_steps, tuple(cfg.policy.down_dims)) == (
+            32,
+            8,
+            (256, 512, 1024),
+        )
+        assert cfg.policy.use_ema
+    else:
+        assert cfg.policy.cameras == [] and max(cfg.policy.down_dims) <= 256  # state-only, small U-Net
+
+
+def test_processors_normalise_check_task_and_round_trip(make_config, tmp_path):
+    config = make_config(camera_keys=())
+    stats = {
+        OBS_STATE: {"min": torch.full((6,), -10.0), "max": torch.full((6,), 10.0)},
+        ACTION: {"min": torch.full((6,), -20.0), "max": torch.full((6,), 20.0)},
+    }
+    pre, post = make_pre_post_processors(config, dataset_stats=stats)
+    frame = {OBS_STATE: torch.full((6,), 5.0), "task": "  insert the peg\n"}
+    out = pre(frame)
+    torch.testing.assert_close(out[OBS_STATE], torch.full((1, 6), 0.5))  # min-max to [-1, 1], batched
+    assert out["task"] == ["insert the peg"]
+    torch.testing.assert_close(post(torch.full((1, 6), -0.5)), torch.full((1, 6), -10.0))
+
+    with pytest.raises(ValueError, match="no 'task' string"):
+        pre({OBS_STATE: torch.zeros(6)})
+
+    pre.save_pretrained(tmp_path)
+    reloaded = PolicyProcessorPipeline.from_pretrained(tmp_path, config_filename="policy_preprocessor.json")
+    assert any(isinstance(step, JuicerTaskProcessorStep) for step in reloaded.steps)
+    torch.testing.assert_close(reloaded(frame)[OBS_STATE], out[OBS_STATE])
+
+    no_language, _ = make_pre_post_processors(
+        make_config(camera_keys=(), use_language=False), dataset_stats=stats
+    )
+    assert not any(isinstance(step, JuicerTaskProcessorStep) for step in no_language.steps)
+    no_language({OBS_STATE: torch.zeros(6)})  # no task needed
