@@ -66,6 +66,7 @@ class JuicerAssemblyEnv(gym.Env):
         domain_randomization: DomainRandomization | dict | None = None,
         terminate_on_success: bool = True,
         render_mode: str = "rgb_array",
+        robot_model: str | None = None,
     ):
         self.robot: RobotSpec = get_robot(robot)
         self.task_impl = get_task_class(task)(clearance=clearance)
@@ -73,7 +74,11 @@ class JuicerAssemblyEnv(gym.Env):
         self.obs_type = _choice(ObsType, obs_type, "obs_type")
         self.randomness = _choice(Randomness, randomness, "randomness level")
         self.options = SceneOptions(
-            image_size=tuple(image_size), shadows=shadows, reflections=reflections, fps=fps
+            image_size=tuple(image_size),
+            shadows=shadows,
+            reflections=reflections,
+            fps=fps,
+            robot_model=robot_model,
         )
         self.render_mode = render_mode
         self.terminate_on_success = terminate_on_success
@@ -296,7 +301,7 @@ class JuicerAssemblyEnv(gym.Env):
         if self._ik is None:
             from lerobot_juicer.envs.ik import EndEffectorIK
 
-            self._ik = EndEffectorIK(self.robot)
+            self._ik = EndEffectorIK(self.robot, robot_model=self.options.robot_model)
         return self._ik
 
     def _simulate(self, n_steps: int) -> None:

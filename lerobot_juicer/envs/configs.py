@@ -61,6 +61,9 @@ class JuicerAssemblyEnvConfig(EnvConfig):
     randomize_colors: bool = False
     camera_jitter: float = 0.0
     render_mode: str = "rgb_array"
+    # Path of an MJCF replacing the built-in arm (e.g. a MuJoCo Menagerie model with joints, actuators,
+    # a `tcp` site and a `wrist` camera named as LeRobot's motors); None uses the built-in model.
+    robot_model: str | None = None
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=dict)
 
@@ -122,6 +125,7 @@ class JuicerAssemblyEnvConfig(EnvConfig):
                 "camera_jitter": self.camera_jitter,
             },
             "render_mode": self.render_mode,
+            "robot_model": self.robot_model,
             "max_episode_steps": self.max_episode_steps,
         }
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lerobot_juicer.envs.robots import RobotSpec, build_robot_spec
+from lerobot_juicer.envs.robots import RobotSpec, robot_model_spec
 
 
 def rot6d_to_matrix(r6: np.ndarray) -> np.ndarray:
@@ -28,11 +28,17 @@ def matrix_to_rot6d(mat: np.ndarray) -> np.ndarray:
 class EndEffectorIK:
     """Differential IK iterated to convergence for one target per control step."""
 
-    def __init__(self, robot: RobotSpec, iterations: int = 30, orientation_cost: float | None = None):
+    def __init__(
+        self,
+        robot: RobotSpec,
+        iterations: int = 30,
+        orientation_cost: float | None = None,
+        robot_model: str | None = None,
+    ):
         import mink
 
         self.robot = robot
-        self.model = build_robot_spec(robot).compile()
+        self.model = robot_model_spec(robot, robot_model).compile()
         self.configuration = mink.Configuration(self.model)
         n_arm = len(robot.joints)
         if orientation_cost is None:  # a 5-DoF wrist cannot hold every orientation: let position win

@@ -12,7 +12,8 @@ forearm/gripper down, positive gripper opens. Lengths:
     (`use_degrees=False`), which is what this model does; the gripper is 0–100 like the SO arms.
   * Franka Panda: the manufacturer's modified Denavit–Hartenberg table, joint limits and link masses,
     with a parallel gripper (2 × 40 mm travel); degrees, gripper 0–100.
-Collision geometry is capsules and boxes; a higher-fidelity MJCF can replace it (see `robot_path`).
+Collision geometry is capsules and boxes; a higher-fidelity MJCF can replace it (`--env.robot_model`, see
+`robots.load_robot_model`).
 """
 
 from __future__ import annotations

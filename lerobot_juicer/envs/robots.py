@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import StrEnum
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -270,6 +271,42 @@ def build_robot_spec(robot: RobotSpec) -> mujoco.MjSpec:
     for geom in spec.geoms:
         geom.contype, geom.conaffinity = ROBOT_CONTYPE, 1
     return spec
+
+
+def load_robot_model(path: str | Path, robot: RobotSpec) -> mujoco.MjSpec:
+    """A user's (or MuJoCo Menagerie's) MJCF of the arm, checked against what the env relies on.
+
+    The file must name its joints and position actuators after the motors (`shoulder_pan` … `gripper`),
+    and carry a `tcp` site (z along the approach, x across the fingers) and a `wrist` camera; units and
+    ranges stay the RobotSpec's, since they are the real follower's calibration.
+    """
+    import mujoco
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"robot model {path} does not exist")
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+    except Exception as e:
+        raise ValueError(f"robot model {path} is not a valid MJCF file: {e}") from e
+    joints = {j.name for j in spec.joints}
+    actuators = {a.name for a in spec.actuators}
+    missing = [f"joint {m!r}" for m in robot.motor_names if m not in joints]
+    missing += [f"actuator {m!r}" for m in robot.motor_names if m not in actuators]
+    missing += [] if spec.site("tcp") is not None else ["site 'tcp'"]
+    missing += [] if spec.camera("wrist") is not None else ["camera 'wrist'"]
+    if missing:
+        raise ValueError(
+            f"robot model {path} lacks {', '.join(missing)} (needed for robot {robot.name!r}; "
+            "rename them in the file)"
+        )
+    spec.compiler.degree = False
+    return spec
+
+
+def robot_model_spec(robot: RobotSpec, path: str | Path | None = None) -> mujoco.MjSpec:
+    """The arm's MjSpec: the built-in model, or the MJCF file at `path`."""
+    return build_robot_spec(robot) if path is None else load_robot_model(path, robot)
 
 
 def _add_gripper(spec: mujoco.MjSpec, wrist: mujoco.MjsBody, robot: RobotSpec, q_range: np.ndarray) -> None:

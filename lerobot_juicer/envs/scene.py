@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lerobot_juicer.envs.robots import ROBOT_PREFIX, RobotSpec, build_robot_spec, look_at_quat
+from lerobot_juicer.envs.robots import ROBOT_PREFIX, RobotSpec, look_at_quat, robot_model_spec
 
 if TYPE_CHECKING:
     import mujoco
@@ -31,6 +31,7 @@ class SceneOptions:
     reflections: bool = False
     physics_dt: float = 0.002  # target physics step; adjusted so that steps divide the control period
     fps: int = 30
+    robot_model: str | None = None  # path of an MJCF replacing the built-in arm (see load_robot_model)
 
     @property
     def n_substeps(self) -> int:
@@ -102,7 +103,7 @@ def build_scene(robot: RobotSpec, task: AssemblyTask, options: SceneOptions) -> 
     )
 
     frame = spec.worldbody.add_frame(name="robot_mount")
-    spec.attach(build_robot_spec(robot), prefix=ROBOT_PREFIX, frame=frame)
+    spec.attach(robot_model_spec(robot, options.robot_model), prefix=ROBOT_PREFIX, frame=frame)
     task.build(spec, robot)
     if not options.shadows:
         for geom in spec.geoms:

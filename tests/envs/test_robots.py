@@ -71,3 +71,33 @@ def test_units_match_lerobot_followers():
 def test_unknown_robot_lists_choices():
     with pytest.raises(ValueError, match="so100, so101, koch, panda"):
         get_robot("ur10")
+
+
+def test_a_user_mjcf_replaces_the_built_in_arm(tmp_path):
+    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+
+    robot = get_robot("so100")
+    xml = tmp_path / "so100.xml"
+    xml.write_text(build_robot_spec(robot).to_xml())
+    builtin = JuicerAssemblyEnv(robot="so100", obs_type="state")
+    loaded = JuicerAssemblyEnv(robot="so100", obs_type="state", robot_model=str(xml))
+    a, b = builtin.reset(seed=0)[0], loaded.reset(seed=0)[0]
+    for _ in range(10):
+        a, b = builtin.step(a["agent_pos"] + 1.0)[0], loaded.step(b["agent_pos"] + 1.0)[0]
+    # Same arm, same motion (the XML round trip rounds geometry at the 1e-6 level).
+    np.testing.assert_allclose(a["agent_pos"], b["agent_pos"], atol=1e-3)
+    assert np.abs(a["agent_pos"] - builtin.robot.home).max() > 4.0  # and it did move
+
+
+def test_a_user_mjcf_without_the_required_names_is_refused(tmp_path):
+    from lerobot_juicer.envs.robots import load_robot_model
+
+    robot = get_robot("so100")
+    spec = build_robot_spec(robot)
+    spec.delete(spec.site("tcp"))
+    xml = tmp_path / "no_tcp.xml"
+    xml.write_text(spec.to_xml())
+    with pytest.raises(ValueError, match=r"no_tcp.xml lacks site 'tcp'"):
+        load_robot_model(xml, robot)
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        load_robot_model(tmp_path / "missing.xml", robot)
