@@ -43,14 +43,15 @@ class Preset:
     image_size: int
     device: str
     policy_args: tuple[str, ...]
+    retrain_from: str | None = None  # a stage whose checkpoint retraining starts from (None: from scratch)
 
 
 PRESETS: dict[str, Preset] = {
     "quick": Preset(
         demos=8,
         augment=24,
-        train_steps=2000,
-        retrain_steps=2000,
+        train_steps=1200,
+        retrain_steps=600,
         eval_episodes=10,
         harvest_episodes=10,
         batch_size=64,
@@ -67,6 +68,7 @@ PRESETS: dict[str, Preset] = {
             "--policy.optimizer_lr=0.0003",
             "--policy.scheduler_warmup_steps=100",
         ),
+        retrain_from="train_1",
     ),
     "paper": Preset(
         demos=50,
@@ -198,8 +200,17 @@ def stage_augment(ctx: Context) -> dict:
     }
 
 
+PROVENANCE = ["sim_state", "source", "source_episode", "source_frame", "bottleneck"]
+
+
 def _merge(ctx: Context, name: str, parts: list[str]) -> tuple[str, Path]:
-    """Merge generated datasets (those that exist) into one training set with aggregate_datasets."""
+    """Merge generated datasets (those that exist) into one training set with aggregate_datasets.
+
+    The training copy drops the provenance columns: policies never see them, and reading them costs
+    LeRobot's data loader about a third of its time per sample.
+    """
+    from lerobot.datasets.dataset_tools import modify_features
+
     from lerobot_juicer.datagen.annotation import BOTTLENECK, load_dataset, write_bottlenecks
     from lerobot_juicer.datagen.writer import merge
 
@@ -212,9 +223,15 @@ def _merge(ctx: Context, name: str, parts: list[str]) -> tuple[str, Path]:
             write_bottlenecks(load_dataset(repo_id, root), {})
         roots.append(root)
     repo_id, root = _dataset(ctx, name)
-    if root.exists():
-        shutil.rmtree(root)
-    merge(repo_id, roots, root)
+    full = root.with_name(name + "_with_provenance")
+    for path in (root, full):
+        if path.exists():
+            shutil.rmtree(path)
+    merge(repo_id, roots, full)
+    merged = load_dataset(repo_id, full)
+    drop = [c for c in PROVENANCE if c in merged.features]
+    modify_features(merged, remove_features=drop, output_dir=root, repo_id=repo_id)
+    shutil.rmtree(full)
     return repo_id, root
 
 
@@ -227,25 +244,30 @@ def _lerobot(script: str, args: list[str], log: Path) -> None:
         raise RuntimeError(f"{script} failed (exit {proc.returncode}); last lines of {log}:\n{tail}")
 
 
-def _train(ctx: Context, name: str, dataset: str, steps: int) -> dict:
+def _train(ctx: Context, name: str, dataset: str, steps: int, init_from: str | None = None) -> dict:
+    """lerobot-train on the merged data; `init_from` fine-tunes an earlier stage's checkpoint instead of
+    starting from scratch (the CPU preset's retraining: far fewer steps to take in the new data)."""
     parts = ["demos", "augmented", "rollouts"] if name == "train_2" else ["demos", "augmented"]
     repo_id, root = _merge(ctx, dataset, parts)
     out = ctx.path(name)
     if out.exists():
         shutil.rmtree(out)  # an interrupted run: lerobot-train refuses an existing output dir
     s = ctx.sizes
+    if init_from is None:
+        policy = ["--policy.type=juicer_dp", *s.policy_args]
+    else:
+        policy = [f"--policy.path={ctx.state[init_from]['checkpoint']}"]
     args = [
-        "--policy.type=juicer_dp",
+        *policy,
         f"--policy.device={s.device}",
         "--policy.push_to_hub=false",
-        *s.policy_args,
         f"--dataset.repo_id={repo_id}",
         f"--dataset.root={root}",
         f"--steps={steps}",
         f"--batch_size={s.batch_size}",
         f"--save_freq={steps}",
         "--log_freq=100",
-        "--num_workers=0",
+        "--num_workers=2",
         "--wandb.enable=false",
         f"--seed={ctx.cfg.seed}",
         f"--output_dir={out}",
@@ -332,7 +354,10 @@ STAGES: list[tuple[str, Callable[[Context], dict]]] = [
     ("train_1", lambda ctx: _train(ctx, "train_1", "round1", ctx.sizes.train_steps)),
     ("eval_1", lambda ctx: _evaluate(ctx, "eval_1", "train_1")),
     ("harvest", stage_harvest),
-    ("train_2", lambda ctx: _train(ctx, "train_2", "round2", ctx.sizes.retrain_steps)),
+    (
+        "train_2",
+        lambda ctx: _train(ctx, "train_2", "round2", ctx.sizes.retrain_steps, ctx.sizes.retrain_from),
+    ),
     ("eval_2", lambda ctx: _evaluate(ctx, "eval_2", "train_2")),
     ("report", stage_report),
 ]
