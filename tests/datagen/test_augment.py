@@ -108,3 +108,34 @@ def test_errors_for_real_robot_data_and_missing_annotations(peg_demos, tmp_path)
     )
     with pytest.raises(ValueError, match="simulation-recorded"):
         _augment(stripped.root, tmp_path / "aug2")
+
+
+def test_end_effector_datasets_are_augmented_in_their_own_action_space(tmp_path):
+    from lerobot_juicer.datagen.annotation import propose_bottlenecks
+    from lerobot_juicer.datagen.demos import env_kwargs_for_generation
+    from lerobot_juicer.datagen.quickstart import PegWaypointFactory
+    from lerobot_juicer.datagen.runner import GenerationConfig, generate
+    from lerobot_juicer.datagen.sources import ExpertSource
+    from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
+
+    env_cfg = JuicerAssemblyEnvConfig(task="peg_in_hole", action_space="ee", obs_type="state")
+    root = tmp_path / "ee_demos"
+    gen = GenerationConfig(num_episodes=1, repo_id="local/ee_demos", root=root, max_attempts=1)
+    generate(
+        gen,
+        env_kwargs_for_generation(env_cfg),
+        env_cfg.dataset_features(),
+        30,
+        "so100_follower",
+        ExpertSource(PegWaypointFactory(), record_action_space="ee"),
+        generator="test",
+    )
+    dataset = load_dataset("local/ee_demos", root)
+    assert dataset.features["action"]["shape"] == (10,)
+    write_bottlenecks(dataset, propose_bottlenecks(dataset, env_from_dataset(root)))
+    report = _augment(root, tmp_path / "aug", n=2)
+    assert report.successes >= 1, report.failure_reasons
+    aug = LeRobotDataset("local/juicer_augmented", root=tmp_path / "aug")
+    action = aug[0]["action"].numpy()
+    assert action.shape == (10,) and 0.0 <= action[-1] <= 100.0  # xyz, 6-D rotation, gripper
+    np.testing.assert_allclose(np.linalg.norm(action[3:6]), 1.0, atol=1e-4)  # a rotation column
