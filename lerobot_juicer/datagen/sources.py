@@ -25,6 +25,10 @@ class ExpertSource:
     record_action_space: str = "joint"
     _expert: Any = field(default=None, repr=False)
 
+    def __getstate__(self) -> dict:
+        # Sent to worker processes: the expert (bound to this process's env) is rebuilt there.
+        return {**self.__dict__, "_expert": None}
+
     def __call__(self, env, seed: int, index: int = 0) -> Episode:
         if self._expert is None:
             self._expert = self.factory(env)
