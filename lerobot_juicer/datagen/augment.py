@@ -224,41 +224,31 @@ class AugmentSource:
         p0, r0 = site.xpos.copy(), site.xmat.reshape(3, 3).copy()
         p1, r1 = p0 + perturbation.offset, perturbation.rotation @ r0
         n = max(3, int(np.ceil(np.linalg.norm(perturbation.offset) / self.cfg.max_step)))
-        ik = env._get_ik()
         executed = []
         for k in range(1, n + 1):
             t = k / n
             goal = p0 + t * (p1 - p0)
-            q_arm = ik.solve(env.data.qpos[env._qadr], goal, _slerp_matrix(r0, r1, t))
-            solved, _ = ik.forward(np.concatenate([q_arm, env.data.qpos[env._qadr[-1:]]]))
+            # The gripper keeps doing what it did at the bottleneck.
+            target = env.joint_target_for_pose(goal, _slerp_matrix(r0, r1, t), held_target[-1])
+            solved, _ = env.ik.forward(env.robot.to_sim(target))
             if np.linalg.norm(solved - goal) > self.cfg.reach_tol:  # kinematics, not contact: the arm can't
                 raise PlanningFailed("perturbed pose unreachable")
-            target = env.robot.to_real(np.concatenate([q_arm, [0.0]]))
-            target[-1] = held_target[-1]  # the gripper keeps doing what it did at the bottleneck
             env.step(target)
             executed.append(target)
         return executed
 
     def _recorded(self, env, joint_target: np.ndarray) -> np.ndarray:
         """A joint target in the dataset's action space (ee datasets: the tcp pose it commands)."""
-        if self.action_space == "joint":
-            return joint_target
-        from lerobot_juicer.envs.ik import matrix_to_rot6d
-
-        pos, rot = env._get_ik().forward(env.robot.to_sim(joint_target))
-        return np.concatenate([pos, matrix_to_rot6d(rot), joint_target[-1:]])
+        return joint_target if self.action_space == "joint" else env.ee_action_for_joint_target(joint_target)
 
     def _joint_target(self, env, dataset_action: np.ndarray) -> np.ndarray:
         if self.action_space == "joint":
             return dataset_action
         from lerobot_juicer.envs.ik import rot6d_to_matrix
 
-        q_arm = env._get_ik().solve(
-            env.data.qpos[env._qadr], dataset_action[:3], rot6d_to_matrix(dataset_action[3:9])
+        return env.joint_target_for_pose(
+            dataset_action[:3], rot6d_to_matrix(dataset_action[3:9]), dataset_action[-1]
         )
-        target = env.robot.to_real(np.concatenate([q_arm, [0.0]]))
-        target[-1] = dataset_action[-1]
-        return target
 
     @staticmethod
     def _episode(frames, ok, seed, ep, b, perturbation, reason) -> Episode:

@@ -87,11 +87,7 @@ class PegWaypointExpert:
             return None
         ee = self.plan[self.i]
         self.i += 1
-        env = self.env
-        q_arm = env._get_ik().solve(env.data.qpos[env._qadr], ee[:3], rot6d_to_matrix(ee[3:9]))
-        real = env.robot.to_real(np.concatenate([q_arm, [0.0]]))
-        real[-1] = ee[-1]
-        return real
+        return self.env.joint_target_for_pose(ee[:3], rot6d_to_matrix(ee[3:9]), ee[-1])
 
 
 @dataclass(frozen=True)

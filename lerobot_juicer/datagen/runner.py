@@ -268,12 +268,23 @@ def generate(
     seconds = time.perf_counter() - start
 
     done = work.completed()
-    report = GenerationReport(root=root, episodes_written=len(done), episodes_failed=stats["failed"],
-                              attempts=stats["attempts"], successes=stats["successes"], frames=stats["frames"],
-                              seconds=seconds, failure_reasons=stats["reasons"])
+    report = GenerationReport(
+        root=root,
+        episodes_written=len(done),
+        episodes_failed=stats["failed"],
+        attempts=stats["attempts"],
+        successes=stats["successes"],
+        frames=stats["frames"],
+        seconds=seconds,
+        failure_reasons=stats["reasons"],
+    )
     if not done:
-        logger.error("no episode was kept (%d attempts; reasons: %s); nothing written to %s", report.attempts,
-                     report.failure_reasons or "none recorded", root)
+        logger.error(
+            "no episode was kept (%d attempts; reasons: %s); nothing written to %s",
+            report.attempts,
+            report.failure_reasons or "none recorded",
+            root,
+        )
         shutil.rmtree(work.path)
         return report
     by_worker: dict[int, list[Path]] = {}

@@ -5,8 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
 from lerobot_juicer.datagen.episode import Episode, Source
 from lerobot_juicer.datagen.recorder import HoldPoseExpert, record_episode
 
@@ -51,12 +49,8 @@ class ExpertSource:
 
 def joint_targets_to_ee(env, episode: Episode) -> None:
     """Replace each frame's joint-target action by the `ee` action (xyz, 6-D rotation, gripper) it means."""
-    from lerobot_juicer.envs.ik import matrix_to_rot6d
-
-    ik = env._get_ik()
     for frame in episode.frames:
-        pos, rot = ik.forward(env.robot.to_sim(frame.action))
-        frame.action = np.concatenate([pos, matrix_to_rot6d(rot), frame.action[-1:]])
+        frame.action = env.ee_action_for_joint_target(frame.action)
 
 
 @dataclass(frozen=True)

@@ -282,9 +282,9 @@ class JuicerAssemblyEnv(gym.Env):
         action = np.clip(np.where(bad, current, action), low, high)
         from lerobot_juicer.envs.ik import rot6d_to_matrix
 
-        q_arm = self._get_ik().solve(self.data.qpos[self._qadr], action[:3], rot6d_to_matrix(action[3:9]))
-        gripper = self.robot.to_sim(np.concatenate([self.robot.to_real(q_arm), action[9:10]]))[-1]
-        return np.concatenate([q_arm, [gripper]])
+        return self.robot.to_sim(
+            self.joint_target_for_pose(action[:3], rot6d_to_matrix(action[3:9]), action[9])
+        )
 
     def _ee_command(self) -> np.ndarray:
         from lerobot_juicer.envs.ik import matrix_to_rot6d
@@ -297,12 +297,29 @@ class JuicerAssemblyEnv(gym.Env):
         """The current tcp pose as an `ee` action (xyz, 6-D rotation, gripper target)."""
         return self._ee_command()
 
-    def _get_ik(self):
+    @property
+    def ik(self):
+        """End-effector IK on a robot-only copy of the arm (built on first use)."""
         if self._ik is None:
             from lerobot_juicer.envs.ik import EndEffectorIK
 
             self._ik = EndEffectorIK(self.robot, robot_model=self.options.robot_model)
         return self._ik
+
+    def joint_target_for_pose(self, position: np.ndarray, rotation: np.ndarray, gripper: float) -> np.ndarray:
+        """Joint targets in real units that put the tcp at a pose (base frame), solved from the current
+        configuration; `gripper` is the 0–100 command. Every end-effector controller goes through here."""
+        q_arm = self.ik.solve(self.data.qpos[self._qadr], position, rotation)
+        target = self.robot.to_real(np.concatenate([q_arm, [0.0]]))
+        target[-1] = gripper
+        return target
+
+    def ee_action_for_joint_target(self, target: np.ndarray) -> np.ndarray:
+        """The `ee` action (xyz, 6-D rotation, gripper) meaning the same as a joint target in real units."""
+        from lerobot_juicer.envs.ik import matrix_to_rot6d
+
+        position, rotation = self.ik.forward(self.robot.to_sim(target))
+        return np.concatenate([position, matrix_to_rot6d(rotation), np.asarray(target)[-1:]])
 
     def _simulate(self, n_steps: int) -> None:
         """Step the physics; an unstable simulation ends the episode instead of raising.

@@ -163,7 +163,7 @@ class TeleopExpert:
         position = self._clamp(t.position + command.motion[:3] * s.translation_step)
         rotation = t.rotation @ _rotation_from_vector(command.motion[3:] * s.rotation_step)
         gripper = _GRIPPER_RULES[command.gripper](t.gripper, s)
-        ik = env._get_ik()
+        ik = env.ik
         seed = env.robot.to_sim(env.joint_positions())
         q = np.append(ik.solve(seed, position, rotation), seed[-1])
         reached_position, reached_rotation = ik.forward(q)
