@@ -64,23 +64,6 @@ def record_episode(
     )
 
 
-class ReplayExpert:
-    """Replays a fixed list of joint targets: re-recording a stored episode (new cameras, new sizes)."""
-
-    def __init__(self, actions: list[np.ndarray] | np.ndarray):
-        self.actions = [np.asarray(a, dtype=np.float64) for a in actions]
-        self._i = 0
-
-    def reset(self, env, rng) -> None:
-        self._i = 0
-
-    def act(self, observation):
-        if self._i >= len(self.actions):
-            return None
-        self._i += 1
-        return self.actions[self._i - 1]
-
-
 class HoldPoseExpert:
     """Holds the robot's home pose for `steps` steps, optionally sleeping per step (tests, benchmarks)."""
 

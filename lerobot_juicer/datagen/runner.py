@@ -17,7 +17,6 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-import numpy as np
 from tqdm import tqdm
 
 from lerobot_juicer.datagen.episode import Episode, PlanningFailed
@@ -297,17 +296,6 @@ def generate(
         shards.append(shard)
     merge(gen.repo_id, shards, root)
     write_env_config(root, env_kwargs, generator)
-
-    report = GenerationReport(
-        root=root,
-        episodes_written=len(done),
-        episodes_failed=stats["failed"],
-        attempts=stats["attempts"],
-        successes=stats["successes"],
-        frames=stats["frames"],
-        seconds=seconds,
-        failure_reasons=stats["reasons"],
-    )
     card = write_card(
         root,
         generator=generator,
@@ -336,8 +324,3 @@ def generate(
 def _count_frames(root: Path) -> int:
     info = json.loads((root / "meta" / "info.json").read_text())
     return int(info["total_frames"])
-
-
-def worker_seeds(base_seed: int, index: int, max_attempts: int) -> np.ndarray:
-    """The seeds episode `index` is tried with, in order (documented for reproducing one episode)."""
-    return base_seed + index + SEED_STRIDE * np.arange(max_attempts)
