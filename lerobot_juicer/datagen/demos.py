@@ -33,6 +33,9 @@ class DemosConfig(GenerationConfig):
     teleop: TeleopConfig = field(default_factory=TeleopConfig)
     # Noise of the scripted expert (diversity across demonstrations); 0 = the nominal plan.
     expert_noise: float = 0.0
+    # canonical: the same grasp every episode, as a person demonstrates (what a policy learns best from);
+    # random: any feasible grasp (diverse data, harder to imitate from few episodes).
+    expert_grasp: str = "canonical"
     repo_id: str = "local/juicer_demos"
 
 
@@ -40,11 +43,12 @@ class DemosConfig(GenerationConfig):
 class ScriptedExpertFactory:
     task: str
     noise: float = 0.0
+    grasp_choice: str = "canonical"
 
     def __call__(self, env):
         from lerobot_juicer.datagen.experts import make_expert
 
-        return make_expert(self.task, noise=self.noise)
+        return make_expert(self.task, noise=self.noise, grasp_choice=self.grasp_choice)
 
 
 @dataclass(frozen=True)
@@ -73,8 +77,9 @@ def run(cfg: DemosConfig) -> GenerationReport:
     else:
         from lerobot_juicer.datagen.experts import make_expert
 
-        make_expert(cfg.env.task)  # unknown tasks fail now, listing the ones with experts
-        factory, source = ScriptedExpertFactory(cfg.env.task, cfg.expert_noise), Source.SCRIPTED
+        make_expert(cfg.env.task, grasp_choice=cfg.expert_grasp)  # bad names fail now, with the choices
+        factory = ScriptedExpertFactory(cfg.env.task, cfg.expert_noise, cfg.expert_grasp)
+        source = Source.SCRIPTED
     from lerobot_juicer.envs.robot_catalog import get_robot
 
     robot = get_robot(cfg.env.robot)
@@ -91,7 +96,11 @@ def run(cfg: DemosConfig) -> GenerationReport:
             record_action_space=cfg.env.action_space,
         ),
         generator="juicer-demos",
-        card_details={"teleop": cfg.teleop.type, "expert_noise": cfg.expert_noise},
+        card_details={
+            "teleop": cfg.teleop.type,
+            "expert_noise": cfg.expert_noise,
+            "expert_grasp": cfg.expert_grasp,
+        },
     )
 
 

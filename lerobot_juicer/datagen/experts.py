@@ -26,6 +26,7 @@ from lerobot_juicer.datagen.primitives.grasp import (
     GRIPPER_OPEN,
     FeasibleGrasp,
     GraspConfig,
+    canonical_order,
     feasible_grasps,
     grasp_candidates,
     gripper_opening,
@@ -66,6 +67,9 @@ class ExpertConfig:
     ik: IKConfig = IKConfig()
     assembly: int = 0  # which of the task's assemblies to perform
     noise: float = 0.0  # rad: amplitude of smooth detours added to free-space moves (diversity)
+    # canonical: the grasp a demonstrator would take (straight down, least wrist turn), the same every
+    # episode, for demonstrations a policy learns from; random: any feasible grasp, for diverse exploration.
+    grasp_choice: str = "canonical"
     max_grasps: int = 6  # feasible grasps tried before giving up on an initial state
     lift_height: float = 0.05  # m, straight up after closing
     retreat_distance: float = 0.05  # m back along the approach after releasing
@@ -154,6 +158,14 @@ class PickAndInsertExpert:
         q0 = self._q_now()
         part = self.assembly.child
         candidates = grasp_candidates(self.caster, part, self._env.robot, rng, cfg.grasp)
+        if cfg.grasp_choice == "canonical":
+            tcp = self._env.data.site("robot/tcp")
+            candidates = canonical_order(
+                candidates,
+                self._part_pose(part),
+                tcp.xmat.reshape(3, 3),
+                self._env.robot.gripper.finger_length,
+            )
         home = self._env.robot.to_sim(np.asarray(self._env.robot.home, float))[:-1]
         feasible = feasible_grasps(
             candidates,
@@ -308,6 +320,7 @@ class PickAndInsertExpert:
 
 
 # ---------------------------------------------------------------- registry
+GRASP_CHOICES = ("canonical", "random")
 EXPERTS: dict[str, Callable[[ExpertConfig], Expert]] = {}
 TASK_CONFIGS: dict[str, ExpertConfig] = {}
 
@@ -349,4 +362,7 @@ def make_expert(task: str, noise: float = 0.0, **overrides: Any) -> Expert:
     """
     if task not in EXPERTS:
         raise ValueError(f"no expert for task {task!r}; choose one of: {', '.join(EXPERTS)}")
+    choice = overrides.get("grasp_choice", "canonical")
+    if choice not in GRASP_CHOICES:
+        raise ValueError(f"unknown grasp_choice {choice!r}; choose one of: {', '.join(GRASP_CHOICES)}")
     return EXPERTS[task](replace(TASK_CONFIGS[task], noise=noise, **overrides))

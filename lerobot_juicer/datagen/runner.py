@@ -13,6 +13,8 @@ import multiprocessing as mp
 import queue as queue_lib
 import shutil
 import time
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -110,12 +112,54 @@ class _WorkerJob:
     keep_failures: bool
 
 
+class _PartWriter:
+    """Writes a recorded episode in a background thread while the worker records the next one.
+
+    Simulation and rendering hold one core; the encoder and parquet writing overlap them on another,
+    which hides most of the writer's cost on a single worker. At most one episode waits in memory, and
+    the "episode" event is sent only once its part is finalized on disk, so progress and `--resume`
+    count exactly the completed parts.
+    """
+
+    def __init__(self, spec: DatasetSpec, work: WorkDir, events):
+        self.spec, self.work, self.events = spec, work, events
+        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="juicer-writer")
+        self.pending: Future | None = None
+
+    def submit(self, index: int, episode: Episode, meta: dict) -> None:
+        self.wait()
+        self.pending = self.pool.submit(self._write, index, episode, meta)
+
+    def _write(self, index: int, episode: Episode, meta: dict) -> None:
+        write_part(self.spec, self.work, index, episode, meta)
+        self.events.put(("episode", index, meta))
+
+    def wait(self) -> None:
+        if self.pending is not None:
+            pending, self.pending = self.pending, None
+            pending.result()  # a writing error surfaces in the worker, not silently in the thread
+
+    def close(self) -> None:
+        self.wait()
+        self.pool.shutdown()
+
+
 def _run_worker(job: _WorkerJob, events) -> None:
     """Generate the job's episodes; report each one through `events` (a queue, or a list inline)."""
     from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
 
     work = WorkDir(job.work_root)
     env = JuicerAssemblyEnv(**job.env_kwargs)
+    writer = _PartWriter(job.spec, work, events)
+    try:
+        _generate_episodes(job, env, work, writer, events)
+    finally:
+        writer.close()
+    events.put(("worker_done", job.worker_id, {}))
+    env.close()
+
+
+def _generate_episodes(job: _WorkerJob, env, work: WorkDir, writer: _PartWriter, events) -> None:
     for index in job.indices:
         attempts, reasons = 0, []
         for attempt in range(job.max_attempts):
@@ -142,16 +186,13 @@ def _run_worker(job: _WorkerJob, events) -> None:
                     "reasons": reasons,
                     **{k: v for k, v in episode.metadata.items() if _jsonable(v)},
                 }
-                write_part(job.spec, work, index, episode, meta)
-                events.put(("episode", index, meta))
+                writer.submit(index, episode, meta)
                 break
         else:
             meta = {"attempts": attempts, "reasons": reasons, "worker": job.worker_id}
             (work.path / "failed").mkdir(exist_ok=True)
             (work.path / "failed" / f"ep-{index:06d}.json").write_text(json.dumps(meta))
             events.put(("failed", index, meta))
-    events.put(("worker_done", job.worker_id, {}))
-    env.close()
 
 
 def _jsonable(value) -> bool:
@@ -162,8 +203,15 @@ def _jsonable(value) -> bool:
         return False
 
 
-class _InlineQueue(list):
-    put = list.append
+class _InlineEvents:
+    """The single-worker stand-in for the worker queue: each event updates progress as it happens."""
+
+    def __init__(self, consume: Callable[[str, dict], None]):
+        self.consume = consume
+
+    def put(self, event: tuple[str, int, dict]) -> None:
+        kind, _, meta = event
+        self.consume(kind, meta)
 
 
 def generate(
@@ -237,10 +285,7 @@ def generate(
         )
 
     if n_workers == 1:
-        events = _InlineQueue()
-        _run_worker(jobs[0], events)
-        for kind, _, meta in events:
-            consume(kind, meta)
+        _run_worker(jobs[0], _InlineEvents(consume))
     elif n_workers > 1:
         ctx = mp.get_context("spawn")  # renderers are made in each worker, never inherited through fork
         events = ctx.Queue()

@@ -48,6 +48,11 @@ class DatasetSpec:
     features: dict[str, dict]
     robot_type: str
     use_videos: bool = True
+    # Frames go straight to the video encoders (LeRobot's streaming encoder) instead of through PNG files
+    # re-read at `save_episode`: the writer's cost per episode drops by more than half (bench_writer.py).
+    streaming_encoding: bool = True
+    # Threads per video encoder; 1 keeps each worker process on its own core, so workers scale.
+    encoder_threads: int | None = 1
 
 
 def episode_to_frames(episode: Episode, features: dict[str, dict]) -> list[dict[str, Any]]:
@@ -138,6 +143,8 @@ def write_part(spec: DatasetSpec, work: WorkDir, episode_index: int, episode: Ep
         root=tmp,
         robot_type=spec.robot_type,
         use_videos=spec.use_videos,
+        streaming_encoding=spec.streaming_encoding,
+        encoder_threads=spec.encoder_threads,
     )
     for row in episode_to_frames(episode, spec.features):
         dataset.add_frame(row)

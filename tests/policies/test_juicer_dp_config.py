@@ -42,7 +42,12 @@ def test_defaults_follow_the_issue():
     assert (config.image_feature_dim, config.text_feature_dim) == (128, 128)
     assert config.text_encoder == "openai/clip-vit-base-patch32"
     assert config.drop_n_last_frames == 32 - 8 - 1 + 1
-    assert config.observation_delta_indices == [0] and config.action_delta_indices == list(range(32))
+    assert config.observation_delta_indices is None and config.action_delta_indices == list(range(32))
+    # More than one observation step: the loader must stack the history.
+    history = JuicerDPConfig(n_obs_steps=2)
+    assert history.observation_delta_indices == [-1, 0] and history.action_delta_indices == list(
+        range(-1, 31)
+    )
 
 
 @pytest.mark.parametrize(

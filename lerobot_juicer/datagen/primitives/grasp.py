@@ -111,6 +111,29 @@ def grasp_candidates(
     return out
 
 
+def canonical_order(
+    candidates: list[Grasp], world_from_part: np.ndarray, reference: np.ndarray, finger_length: float
+) -> list[Grasp]:
+    """Candidates sorted the way a person would choose: straight down, turned least from `reference`.
+
+    A demonstrator grasps the same part the same way every time; sampled grasps differ in tilt, yaw and
+    depth from one episode to the next, and a policy learning from ten demonstrations pays for every such
+    mode. The cost is the rotation (rad) from the top-down pose nearest to `reference` (the hand's
+    current tcp rotation) plus the setback from the finger's middle, so ties go to centred grasps.
+    """
+    ref_x = reference[:, 0] - reference[2, 0] * np.array([0.0, 0.0, 1.0])
+    ref_x = ref_x / (np.linalg.norm(ref_x) or 1.0)
+    down = np.array([0.0, 0.0, -1.0])
+    ref = tcp_rotation(down, ref_x if np.linalg.norm(ref_x) > 0.5 else np.array([0.0, 1.0, 0.0]))
+
+    def cost(grasp: Grasp) -> float:
+        rot = (world_from_part @ grasp.part_from_tcp)[:3, :3]
+        angle = np.arccos(np.clip((np.trace(ref.T @ rot) - 1.0) / 2.0, -1.0, 1.0))
+        return float(angle + abs(grasp.setback / finger_length - 0.25))
+
+    return sorted(candidates, key=cost)
+
+
 def gripper_opening(robot: RobotSpec, real: float) -> float:
     """The gripper command in sim units for a real-unit command (0 closed … 100 open)."""
     q = np.zeros(len(robot.motor_names))

@@ -304,7 +304,13 @@ class JuicerDPConfig(PreTrainedConfig):
         }
 
     @property
-    def observation_delta_indices(self) -> list[int]:
+    def observation_delta_indices(self) -> list[int] | None:
+        """None for a single observation step (JUICER's T_o = 1): the loader then reads each observation
+        as the sample's own frame instead of running a timestamp query per key, which is most of what
+        LeRobotDataset spends per sample (about half of it, measured on a state-only dataset); the model
+        adds the step axis itself."""
+        if self.n_obs_steps == 1:
+            return None
         return list(range(1 - self.n_obs_steps, 1))
 
     @property
