@@ -3,9 +3,12 @@
     .venv/bin/python benchmarks/data_efficiency.py --task peg_in_hole --seeds 0 1 2 --eval_episodes 50
 
 Each condition is a `juicer-pipeline` run with the quick preset's policy and training sizes; augmentation
-(TA) and collect-and-infer (CI) are switched by their episode counts, and the condition's success is the
-final evaluation (round 2 when CI is on, else round 1). Prints mean and max success per condition
-over the seeds. Expect about 10-15 minutes per condition and seed on a 2-core CPU.
+(TA) and collect-and-infer (CI) are switched by their episode counts. Every condition's success is its
+final evaluation, after the second training round: without CI that round fine-tunes on the same data,
+so all conditions get the same number of training steps and CI is not credited for extra training.
+Runs resume (each is a resumable pipeline folder), so an interrupted benchmark continues where it
+stopped; `--conditions` picks a subset. Prints mean and max success per condition over the seeds.
+Expect about 15 minutes per condition and seed on a 2-core CPU.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--eval_episodes", type=int, default=50)
     parser.add_argument("--output_dir", type=Path, default=Path("outputs/data_efficiency"))
+    parser.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS))
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     logging.getLogger("lerobot").setLevel(logging.WARNING)
@@ -39,7 +43,8 @@ def main() -> None:
     from lerobot_juicer.pipeline import PipelineConfig, run
 
     results: dict[str, list[float]] = {}
-    for name, overrides in CONDITIONS.items():
+    for name in args.conditions:
+        overrides = CONDITIONS[name]
         for seed in args.seeds:
             slug = name.replace(" ", "").replace(",", "_").replace("&", "and").replace("+", "plus")
             cfg = PipelineConfig(
@@ -52,8 +57,7 @@ def main() -> None:
                 **overrides,
             )
             state = run(cfg)
-            final = "eval_2" if overrides.get("harvest_episodes", 1) else "eval_1"
-            results.setdefault(name, []).append(100 * state[final]["success"])
+            results.setdefault(name, []).append(100 * state["eval_2"]["success"])
             print(f"{name} seed {seed}: {results[name][-1]:.0f}%")
     print(
         f"\n{args.task} on {args.robot}, quick preset, {args.eval_episodes} evaluation episodes, seeds {args.seeds}"

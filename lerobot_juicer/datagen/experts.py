@@ -157,7 +157,14 @@ class PickAndInsertExpert:
         cfg = self.config
         q0 = self._q_now()
         part = self.assembly.child
-        candidates = grasp_candidates(self.caster, part, self._env.robot, rng, cfg.grasp)
+        grasp_cfg = cfg.grasp
+        if cfg.grasp_choice == "canonical":  # one depth and setback: the middle of their ranges
+            grasp_cfg = replace(
+                grasp_cfg,
+                depth=(float(np.mean(grasp_cfg.depth)),) * 2,
+                tcp_setback=(float(np.mean(grasp_cfg.tcp_setback)),) * 2,
+            )
+        candidates = grasp_candidates(self.caster, part, self._env.robot, rng, grasp_cfg)
         if cfg.grasp_choice == "canonical":
             tcp = self._env.data.site("robot/tcp")
             candidates = canonical_order(

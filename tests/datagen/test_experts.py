@@ -5,6 +5,7 @@ import pytest
 
 from lerobot_juicer.datagen.episode import PlanningFailed
 from lerobot_juicer.datagen.experts import EXPERTS, make_expert
+from lerobot_juicer.datagen.primitives.poses import pose_distance
 from lerobot_juicer.datagen.recorder import record_episode
 from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
 
@@ -42,6 +43,29 @@ def test_expert_is_reproducible_under_a_seed_and_noise_changes_the_motion():
     assert np.allclose(first, np.array([f.action for f in b.frames[:120]]))
     _, _, c = _run("peg_in_hole", "so100", 0, noise=0.05)
     assert len(c.frames) != len(a.frames) or not np.allclose(first, [f.action for f in c.frames[:120]])
+
+
+def _planned_grasp(env, expert, seed: int) -> np.ndarray:
+    env.reset(seed=seed)
+    expert.reset(env, np.random.default_rng(seed))
+    return expert._pending_place.held.tcp_from_part
+
+
+def test_canonical_grasp_is_the_same_across_episodes_and_random_grasps_are_not():
+    """Demonstrations to learn from take one grasp (a person's habit); exploration may take any."""
+    env = JuicerAssemblyEnv(task="peg_in_hole", robot="so100", obs_type="state")
+    spread = {}
+    for choice in ("canonical", "random"):
+        expert = make_expert("peg_in_hole", grasp_choice=choice)
+        tcps = [np.linalg.inv(_planned_grasp(env, expert, seed)) for seed in range(5)]  # tcp in peg frame
+        spread[choice] = max(pose_distance(a, b)[0] for a in tcps for b in tcps)
+        if choice == "canonical":
+            heights = [t[2, 3] for t in tcps]
+            assert max(heights) - min(heights) < 0.001  # the hand meets the peg at one height
+            assert max(pose_distance(a, b)[1] for a in tcps for b in tcps) < np.deg2rad(15)
+    assert spread["canonical"] < 0.6 * spread["random"], spread
+    with pytest.raises(ValueError, match="canonical.*random"):
+        make_expert("peg_in_hole", grasp_choice="nearest")
 
 
 def _below_target(measured: str, strict: bool):

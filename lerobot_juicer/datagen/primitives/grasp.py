@@ -119,8 +119,12 @@ def canonical_order(
     A demonstrator grasps the same part the same way every time; sampled grasps differ in tilt, yaw and
     depth from one episode to the next, and a policy learning from ten demonstrations pays for every such
     mode. The cost is the rotation (rad) from the top-down pose nearest to `reference` (the hand's
-    current tcp rotation) plus the setback from the finger's middle, so ties go to centred grasps.
+    current tcp rotation), plus the setback from the finger's middle, plus 1 per 2 mm that the contact
+    lies from the candidates' mean contact, so the hand also meets the part at the same place.
     """
+    if not candidates:
+        return []
+    centre = np.mean([g.contact for g in candidates], axis=0)
     ref_x = reference[:, 0] - reference[2, 0] * np.array([0.0, 0.0, 1.0])
     ref_x = ref_x / (np.linalg.norm(ref_x) or 1.0)
     down = np.array([0.0, 0.0, -1.0])
@@ -129,7 +133,8 @@ def canonical_order(
     def cost(grasp: Grasp) -> float:
         rot = (world_from_part @ grasp.part_from_tcp)[:3, :3]
         angle = np.arccos(np.clip((np.trace(ref.T @ rot) - 1.0) / 2.0, -1.0, 1.0))
-        return float(angle + abs(grasp.setback / finger_length - 0.25))
+        off_centre = np.linalg.norm(grasp.contact - centre) / 0.002
+        return float(angle + abs(grasp.setback / finger_length - 0.25) + off_centre)
 
     return sorted(candidates, key=cost)
 
