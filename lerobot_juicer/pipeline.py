@@ -44,13 +44,16 @@ class Preset:
     device: str
     policy_args: tuple[str, ...]
     retrain_from: str | None = None  # a stage whose checkpoint retraining starts from (None: from scratch)
+    # lerobot-train's data-loader processes. 0 on a 2-core CPU: loader workers and the training step's
+    # threads would contend for the same cores (measured 0.37 s/step with 0, 0.43 with 2).
+    num_workers: int = 8
 
 
 PRESETS: dict[str, Preset] = {
     "quick": Preset(
         demos=8,
         augment=24,
-        train_steps=1200,
+        train_steps=1500,
         retrain_steps=600,
         eval_episodes=10,
         harvest_episodes=10,
@@ -65,10 +68,14 @@ PRESETS: dict[str, Preset] = {
             "--policy.n_action_steps=8",
             "--policy.down_dims=[64,128,256]",
             "--policy.diffusion_step_embed_dim=64",
-            "--policy.optimizer_lr=0.0003",
+            # Predicting the clean chunk instead of the noise fits in a CPU's step budget: at 1200 steps the
+            # epsilon model still missed the peg by 3-5 cm, the sample model carries it to the hole.
+            "--policy.prediction_type=sample",
+            "--policy.optimizer_lr=0.001",
             "--policy.scheduler_warmup_steps=100",
         ),
         retrain_from="train_1",
+        num_workers=0,
     ),
     "paper": Preset(
         demos=50,
@@ -267,7 +274,7 @@ def _train(ctx: Context, name: str, dataset: str, steps: int, init_from: str | N
         f"--batch_size={s.batch_size}",
         f"--save_freq={steps}",
         "--log_freq=100",
-        "--num_workers=2",
+        f"--num_workers={s.num_workers}",
         "--wandb.enable=false",
         f"--seed={ctx.cfg.seed}",
         f"--output_dir={out}",
