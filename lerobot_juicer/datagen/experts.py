@@ -157,61 +157,70 @@ class PickAndInsertExpert:
         cfg = self.config
         q0 = self._q_now()
         part = self.assembly.child
-        grasp_cfg = cfg.grasp
-        if cfg.grasp_choice == "canonical":  # one depth and setback: the middle of their ranges
-            grasp_cfg = replace(
-                grasp_cfg,
-                depth=(float(np.mean(grasp_cfg.depth)),) * 2,
-                tcp_setback=(float(np.mean(grasp_cfg.tcp_setback)),) * 2,
+        home = self._env.robot.to_sim(np.asarray(self._env.robot.home, float))[:-1]
+        reasons, n_candidates, n_feasible = [], 0, 0
+        for candidates, limit in self._grasp_groups(rng):
+            n_candidates += len(candidates)
+            feasible = feasible_grasps(
+                candidates, self._part_pose(part), self.ik, self.checker, [q0[:-1], home], cfg.grasp, limit
             )
-        candidates = grasp_candidates(self.caster, part, self._env.robot, rng, grasp_cfg)
+            n_feasible += len(feasible)
+            for fg in feasible:
+                try:
+                    return self._plan_with_grasp(fg, q0)
+                except PlanningFailed as err:
+                    reasons.append(str(err))
+        raise PlanningFailed(
+            f"no plan for {part!r}: {n_candidates} grasp candidates, {n_feasible} reachable"
+            + (f"; last failure: {reasons[-1]}" if reasons else "")
+        )
+
+    def _grasp_groups(self, rng: np.random.Generator) -> list[tuple[list, int]]:
+        """Grasp candidates in the order they are tried, each group with how many feasible ones to try.
+
+        canonical: first the person's grasp (one depth and setback, the middle of their ranges, sorted by
+        `canonical_order`); when the scene rules it out (the Panda often cannot insert the peg held that
+        way), any sampled grasp, so a hard initial state still finds a plan. random: only the latter.
+        """
+        cfg = self.config
+        part = self.assembly.child
+        groups = []
         if cfg.grasp_choice == "canonical":
             tcp = self._env.data.site("robot/tcp")
+            habit = replace(
+                cfg.grasp,
+                depth=(float(np.mean(cfg.grasp.depth)),) * 2,
+                tcp_setback=(float(np.mean(cfg.grasp.tcp_setback)),) * 2,
+            )
             candidates = canonical_order(
-                candidates,
+                grasp_candidates(self.caster, part, self._env.robot, rng, habit),
                 self._part_pose(part),
                 tcp.xmat.reshape(3, 3),
                 self._env.robot.gripper.finger_length,
             )
-        home = self._env.robot.to_sim(np.asarray(self._env.robot.home, float))[:-1]
-        feasible = feasible_grasps(
-            candidates,
-            self._part_pose(part),
+            groups.append((candidates, 2))
+        groups.append((grasp_candidates(self.caster, part, self._env.robot, rng, cfg.grasp), cfg.max_grasps))
+        return groups
+
+    def _plan_with_grasp(self, fg: FeasibleGrasp, q0: np.ndarray) -> Plan:
+        held = HeldPart(self.assembly.child, fg.grasp.tcp_from_part)
+        gripper_q = self._held_gripper_q(fg)
+        # Cheap IK test of the placement first: most grasps of a lying leg cannot stand it up.
+        placements = feasible_placements(
+            self.assembly,
+            self._part_pose(self.assembly.parent),
+            held,
+            gripper_q,
             self.ik,
             self.checker,
-            [q0[:-1], home],
-            cfg.grasp,
-            cfg.max_grasps,
+            [fg.q_grasp],
+            self.config.placement,
         )
-        reasons = []
-        world_from_parent = self._part_pose(self.assembly.parent)
-        for fg in feasible:
-            held = HeldPart(part, fg.grasp.tcp_from_part)
-            gripper_q = self._held_gripper_q(fg)
-            # Cheap IK test of the placement first: most grasps of a lying leg cannot stand it up.
-            placements = feasible_placements(
-                self.assembly,
-                world_from_parent,
-                held,
-                gripper_q,
-                self.ik,
-                self.checker,
-                [fg.q_grasp],
-                cfg.placement,
-            )
-            if not placements:
-                reasons.append("no reachable, collision-free placement")
-                continue
-            try:
-                plan = self._plan_pick(fg, q0)
-                plan.place = self._plan_place(plan.held, plan.pick[-1][-1, :-1], gripper_q, placements)
-                return plan
-            except PlanningFailed as err:
-                reasons.append(str(err))
-        raise PlanningFailed(
-            f"no plan for {part!r}: {len(candidates)} grasp candidates, {len(feasible)} reachable"
-            + (f"; last failure: {reasons[-1]}" if reasons else "")
-        )
+        if not placements:
+            raise PlanningFailed("no reachable, collision-free placement")
+        plan = self._plan_pick(fg, q0)
+        plan.place = self._plan_place(plan.held, plan.pick[-1][-1, :-1], gripper_q, placements)
+        return plan
 
     def _held_gripper_q(self, fg: FeasibleGrasp) -> float:
         """Nominal gripper joint value with the part between the jaws, for collision checks in transit."""
