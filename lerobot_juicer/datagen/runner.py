@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import logging
 import multiprocessing as mp
+import os
 import queue as queue_lib
 import shutil
 import time
@@ -339,7 +340,10 @@ def generate(
         shard = work.shards / f"worker-{worker:02d}"
         merge(gen.repo_id, parts, shard)
         shards.append(shard)
-    merge(gen.repo_id, shards, root)
+    if len(shards) == 1:
+        os.replace(shards[0], root)  # one worker: its shard is the dataset (a rename, not a copy)
+    else:
+        merge(gen.repo_id, shards, root)
     write_env_config(root, env_kwargs, generator)
     card = write_card(
         root,

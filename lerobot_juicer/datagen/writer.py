@@ -145,6 +145,9 @@ def write_part(spec: DatasetSpec, work: WorkDir, episode_index: int, episode: Ep
         use_videos=spec.use_videos,
         streaming_encoding=spec.streaming_encoding,
         encoder_threads=spec.encoder_threads,
+        # The streaming encoder drops frames when its queue is full (right for live cameras, wrong here):
+        # a queue that holds the whole episode never fills, so every frame is encoded.
+        encoder_queue_maxsize=len(episode.frames) + 1,
     )
     for row in episode_to_frames(episode, spec.features):
         dataset.add_frame(row)

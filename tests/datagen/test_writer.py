@@ -66,6 +66,17 @@ def test_two_episodes_load_in_stock_lerobot_and_sim_state_rerenders_the_frame(tm
     card = (tmp_path / "ds" / "README.md").read_text()
     assert "success rate" in card and "peg_in_hole" in card
     assert not (tmp_path / "ds.work").exists()
+    # Every camera frame reached its video: the streaming encoder drops frames when its queue fills.
+    for key in ds.meta.video_keys:
+        videos = sorted((tmp_path / "ds" / "videos" / key).rglob("*.mp4"))
+        assert sum(_decoded_frames(v) for v in videos) == ds.num_frames, key
+
+
+def _decoded_frames(path) -> int:
+    import av
+
+    with av.open(str(path)) as container:
+        return sum(1 for _ in container.decode(video=0))
 
 
 def test_sim_state_resets_exactly(tmp_path):
