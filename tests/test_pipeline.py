@@ -8,6 +8,7 @@ from lerobot_juicer.pipeline import STAGES, PipelineConfig, run
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1800)  # nine stages, four of them LeRobot subprocesses: ~8 min alone, more under load
 def test_quick_pipeline_runs_end_to_end_and_resumes(tmp_path):
     cfg = PipelineConfig(
         task="peg_in_hole",
