@@ -206,18 +206,7 @@ class PickAndInsertExpert:
         held = HeldPart(self.assembly.child, fg.grasp.tcp_from_part)
         gripper_q = self._held_gripper_q(fg)
         # Cheap IK test of the placement first: most grasps of a lying leg cannot stand it up.
-        placements = feasible_placements(
-            self.assembly,
-            self._part_pose(self.assembly.parent),
-            held,
-            gripper_q,
-            self.ik,
-            self.checker,
-            [fg.q_grasp],
-            self.config.placement,
-        )
-        if not placements:
-            raise PlanningFailed("no reachable, collision-free placement")
+        placements = self._placements(held, gripper_q, fg.q_grasp)
         plan = self._plan_pick(fg, q0)
         plan.place = self._plan_place(plan.held, plan.pick[-1][-1, :-1], gripper_q, placements)
         return plan
@@ -275,23 +264,32 @@ class PickAndInsertExpert:
         query = CollisionQuery(held)
         return lambda q: self.checker.is_valid(np.append(q, gripper), query)
 
+    def _placements(self, held: HeldPart, gripper_q: float, q_seed: np.ndarray) -> list:
+        """Reachable, collision-free placements of the held part in its parent, IK seeded at `q_seed`.
+
+        Raises:
+            PlanningFailed: there is none.
+        """
+        placements = feasible_placements(
+            self.assembly,
+            self._part_pose(self.assembly.parent),
+            held,
+            gripper_q,
+            self.ik,
+            self.checker,
+            [q_seed],
+            self.config.placement,
+        )
+        if not placements:
+            raise PlanningFailed("no reachable, collision-free placement")
+        return placements
+
     def _plan_place(
         self, held: HeldPart, q_from: np.ndarray, gripper_q: float, placements: list | None = None
     ) -> list[np.ndarray]:
         cfg = self.config
         if placements is None:
-            placements = feasible_placements(
-                self.assembly,
-                self._part_pose(self.assembly.parent),
-                held,
-                gripper_q,
-                self.ik,
-                self.checker,
-                [q_from],
-                cfg.placement,
-            )
-        if not placements:
-            raise PlanningFailed("no reachable, collision-free placement")
+            placements = self._placements(held, gripper_q, q_from)
         last: PlanningFailed | None = None
         for pl in placements[:3]:
             try:
