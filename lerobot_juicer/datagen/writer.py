@@ -11,6 +11,8 @@ order, again with `aggregate_datasets`, so it is byte-for-byte what stock LeRobo
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import logging
 import os
@@ -129,6 +131,22 @@ class WorkDir:
         return done
 
 
+def quiet_encoders() -> None:
+    """Keep the terminal for the generator's own progress bar.
+
+    Per episode, SVT-AV1 prints a dozen-line banner for each camera, `datasets` a progress bar for a
+    step of LeRobot's `save_episode`, and FFmpeg's muxer a note per video while shards merge; none of
+    it says anything a user can act on. Errors still come through. Called in every writing process
+    (spawned workers do not inherit Python-level settings).
+    """
+    os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 reads it as each encoder starts: errors only
+    import av.logging
+    import datasets
+
+    datasets.disable_progress_bars()
+    av.logging.set_level(av.logging.ERROR)
+
+
 def write_part(spec: DatasetSpec, work: WorkDir, episode_index: int, episode: Episode, meta: dict) -> Path:
     """Write one episode as a finalized single-episode dataset, then move it into place atomically."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -170,9 +188,13 @@ def merge(repo_id: str, sources: list[Path], destination: Path) -> None:
         shutil.copytree(sources[0], destination)
         (destination / PART_META).unlink(missing_ok=True)
         return
-    aggregate_datasets(
-        repo_ids=[repo_id] * len(sources), aggr_repo_id=repo_id, roots=list(sources), aggr_root=destination
-    )
+    with contextlib.redirect_stderr(io.StringIO()):  # its per-step bars would garble the generator's
+        aggregate_datasets(
+            repo_ids=[repo_id] * len(sources),
+            aggr_repo_id=repo_id,
+            roots=list(sources),
+            aggr_root=destination,
+        )
 
 
 ENV_SIDECAR = Path("meta") / "juicer_env.json"

@@ -72,6 +72,15 @@ def test_two_episodes_load_in_stock_lerobot_and_sim_state_rerenders_the_frame(tm
         assert sum(_decoded_frames(v) for v in videos) == ds.num_frames, key
 
 
+def test_generation_keeps_the_terminal_for_its_own_progress_bar(tmp_path, capfd):
+    """The encoder banners and per-step bars of the libraries underneath would bury the generator's bar."""
+    gen, env_cfg, kwargs = _setup(tmp_path, num_episodes=2)
+    _generate(gen, env_cfg, kwargs)
+    err = capfd.readouterr().err
+    assert "Svt[info]" not in err and "Map:" not in err and "Copy data and videos" not in err
+    assert "test: " in err and "2/2" in err  # the generator's own bar is still there
+
+
 def _decoded_frames(path) -> int:
     import av
 
