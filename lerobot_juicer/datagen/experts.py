@@ -6,14 +6,16 @@ across its diameter, deep at its axis; a standing peg from above). The expert pl
 episode in `reset` — grasp choice, free-space moves (OMPL), straight Cartesian approach, grasp,
 lift, transport, insertion, release — so that infeasible initial states raise `PlanningFailed`
 before a single frame is recorded. Once the part is lifted it re-plans the rest from the measured
-grasp (a part shifts a little as the jaws close), keeping the first plan if re-planning fails.
+grasp (a part shifts a little as the jaws close), and above the parent it re-aims the insertion (it
+shifts again while it is turned upright), keeping the earlier plan whenever re-planning fails.
 """
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -40,7 +42,12 @@ from lerobot_juicer.datagen.primitives.motions import (
     hold,
     with_gripper,
 )
-from lerobot_juicer.datagen.primitives.placement import PlacementConfig, feasible_placements
+from lerobot_juicer.datagen.primitives.placement import (
+    Placement,
+    PlacementConfig,
+    feasible_placements,
+    reaimed_placement,
+)
 from lerobot_juicer.datagen.primitives.planner import (
     JointPlanner,
     PlannerConfig,
@@ -79,12 +86,22 @@ class ExpertConfig:
 
 
 @dataclass
-class Plan:
-    """Joint targets (sim units, all motors) of the pick and place halves of an episode."""
+class PlaceStage:
+    """Transport to above the parent, then the insertion: apart, so the insertion can be re-aimed."""
 
-    pick: list[np.ndarray] = field(default_factory=list)
-    place: list[np.ndarray] = field(default_factory=list)
-    held: HeldPart | None = None
+    transit: np.ndarray
+    insertion: list[np.ndarray]
+    placement: Placement
+    held: HeldPart
+
+
+@dataclass
+class Plan:
+    """Joint targets (sim units, all motors) of an episode: the pick, then the place stage."""
+
+    pick: list[np.ndarray]
+    held: HeldPart
+    place: PlaceStage | None = None
 
 
 def _stack(segments: list[np.ndarray]) -> np.ndarray:
@@ -100,23 +117,24 @@ class PickAndInsertExpert:
         self._env: JuicerAssemblyEnv | None = None
         self._cache: dict[Any, Any] = {}
         self._queue: list[np.ndarray] = []
-        self._pending_place: Plan | None = None
+        self._stages: list[Callable[[], list[np.ndarray]]] = []  # later segments, planned when reached
+        self._plan: Plan | None = None
 
     # ------------------------------------------------------------ Expert protocol
     def reset(self, env: JuicerAssemblyEnv, rng: np.random.Generator) -> None:
         start = time.perf_counter()
         self._env, self._rng = env, rng
         self._setup(env)
-        plan = self._plan_episode(rng)
-        self._queue = list(_stack(plan.pick))
-        self._pending_place = plan
+        self._plan = self._plan_episode(rng)
+        self._queue = list(_stack(self._plan.pick))
+        # Each from what the hand measurably holds when it gets there: after the lift, at the pre-place.
+        self._stages = [self._replan_transport, self._reaim_insertion]
         self.planning_time = time.perf_counter() - start
 
     def act(self, observation: dict[str, Any]) -> np.ndarray | None:
-        if not self._queue and self._pending_place is not None:
+        while not self._queue and self._stages:
             start = time.perf_counter()
-            self._queue = list(_stack(self._replan_place(self._pending_place)))
-            self._pending_place = None
+            self._queue = list(_stack(self._stages.pop(0)()))
             self.planning_time += time.perf_counter() - start
         if not self._queue:
             return None
@@ -249,7 +267,7 @@ class PickAndInsertExpert:
         held = HeldPart(fg.grasp.part, fg.grasp.tcp_from_part)
         if first_invalid(lift[cfg.settle_steps :], self._carry_valid(held, self._held_gripper_q(fg)), 1.0):
             raise PlanningFailed("lift collides")
-        segments = [
+        pick = [
             open_at_start,
             transit,
             with_gripper(approach, self.g_open),
@@ -258,7 +276,7 @@ class PickAndInsertExpert:
             hold(np.append(q_grasp, self.g_closed), cfg.settle_steps),
             with_gripper(lift, self.g_closed),
         ]
-        return Plan(pick=segments, held=held)
+        return Plan(pick=pick, held=held)
 
     def _carry_valid(self, held: HeldPart, gripper: float) -> Callable[[np.ndarray], bool]:
         query = CollisionQuery(held)
@@ -286,51 +304,101 @@ class PickAndInsertExpert:
 
     def _plan_place(
         self, held: HeldPart, q_from: np.ndarray, gripper_q: float, placements: list | None = None
-    ) -> list[np.ndarray]:
-        cfg = self.config
+    ) -> PlaceStage:
         if placements is None:
             placements = self._placements(held, gripper_q, q_from)
         last: PlanningFailed | None = None
         for pl in placements[:3]:
             try:
                 transit = self._free_move(q_from, pl.q_preplace, gripper_q, CollisionQuery(held))
-                insert = cartesian_segment(
-                    self.ik, pl.q_preplace, pl.tcp_place, cfg.insertion, start=pl.tcp_preplace
-                )
+                insertion = self._insertion(pl.q_preplace, pl.tcp_preplace, pl.tcp_place)
             except PlanningFailed as err:
                 last = err
                 continue
-            q_place = insert[-1]
-            release = gripper_segment(q_place, self.g_closed, self.g_open, cfg.gripper_steps)
-            back = make_pose(
-                pl.tcp_place[:3, 3] - pl.tcp_place[:3, 2] * cfg.retreat_distance, pl.tcp_place[:3, :3]
-            )
-            retreat = cartesian_segment(self.ik, q_place, back, cfg.approach, start=pl.tcp_place)
             transit[:, -1] = self.g_closed  # the command stays closed; `gripper_q` only shaped the checks
-            return [
-                transit,
-                with_gripper(insert, self.g_closed),
-                hold(np.append(q_place, self.g_closed), cfg.settle_steps),
-                release,
-                with_gripper(retreat, self.g_open),
-            ]
+            return PlaceStage(transit, insertion, pl, held)
         raise last or PlanningFailed("placement failed")
 
-    def _replan_place(self, plan: Plan) -> list[np.ndarray]:
-        """Re-plan transport and insertion from the measured grasp; keep the first plan on failure."""
-        env = self._env
-        self.checker.sync(env.data)
-        tcp = env.data.site("robot/tcp")
-        world_from_tcp = make_pose(tcp.xpos, tcp.xmat.reshape(3, 3))
-        measured = invert(world_from_tcp) @ self._part_pose(plan.held.name)
-        dp, dr = pose_distance(measured, plan.held.tcp_from_part)
-        if dp <= self.config.replan_tolerance[0] and dr <= self.config.replan_tolerance[1]:
-            return plan.place
-        q = self._q_now()
-        try:
-            return self._plan_place(HeldPart(plan.held.name, measured), q[:-1], q[-1])
-        except PlanningFailed:
-            return plan.place
+    def _insertion(self, q_pre: np.ndarray, tcp_pre: np.ndarray, tcp_place: np.ndarray) -> list[np.ndarray]:
+        """Straight in along the insertion axis, settle, release, and back out along the approach."""
+        cfg = self.config
+        insert = cartesian_segment(self.ik, q_pre, tcp_place, cfg.insertion, start=tcp_pre)
+        q_place = insert[-1]
+        release = gripper_segment(q_place, self.g_closed, self.g_open, cfg.gripper_steps)
+        back = make_pose(tcp_place[:3, 3] - tcp_place[:3, 2] * cfg.retreat_distance, tcp_place[:3, :3])
+        retreat = cartesian_segment(self.ik, q_place, back, cfg.approach, start=tcp_place)
+        return [
+            with_gripper(insert, self.g_closed),
+            hold(np.append(q_place, self.g_closed), cfg.settle_steps),
+            release,
+            with_gripper(retreat, self.g_open),
+        ]
+
+    def _measured_grasp(self, part: str) -> np.ndarray:
+        """Where the part really sits in the hand (tcp_from_part), from the simulation."""
+        tcp = self._env.data.site("robot/tcp")
+        return invert(make_pose(tcp.xpos, tcp.xmat.reshape(3, 3))) @ self._part_pose(part)
+
+    def _drifted(self, measured: np.ndarray, planned: np.ndarray) -> bool:
+        dp, dr = pose_distance(measured, planned)
+        return dp > self.config.replan_tolerance[0] or dr > self.config.replan_tolerance[1]
+
+    def _replan_transport(self) -> list[np.ndarray]:
+        """Re-plan transport and insertion from the grasp measured after the lift; keep the plan on failure."""
+        plan = self._plan
+        self.checker.sync(self._env.data)
+        measured = self._measured_grasp(plan.held.name)
+        if self._drifted(measured, plan.held.tcp_from_part):
+            q = self._q_now()
+            with contextlib.suppress(PlanningFailed):  # the first plan stands
+                plan.place = self._plan_place(HeldPart(plan.held.name, measured), q[:-1], q[-1])
+        return [plan.place.transit]
+
+    def _reaim_insertion(self) -> list[np.ndarray]:
+        """Correct the insertion for what slipped in transit (a straight move to a corrected pre-place).
+
+        First the full correction (the part upright again); a 5-DoF wrist often cannot turn the few
+        degrees that takes low over the parent, so then the shift alone that puts the part's leading end
+        over its goal, the tilt left for the parent's walls to take out.
+        """
+        stage = self._plan.place
+        measured = self._measured_grasp(stage.held.name)
+        if not self._drifted(measured, stage.held.tcp_from_part):
+            return stage.insertion
+        upright = reaimed_placement(
+            self.assembly,
+            self._part_pose(self.assembly.parent),
+            invert(measured),
+            stage.placement,
+            self._env.robot,
+            self.config.placement,
+        )
+        for aimed in (upright, self._shifted_placement(stage, measured)):
+            if aimed is None:
+                continue
+            tcp_place, tcp_pre = aimed
+            try:
+                correct = cartesian_segment(self.ik, self._q_now()[:-1], tcp_pre, self.config.insertion)
+                tail = self._insertion(correct[-1], tcp_pre, tcp_place)
+            except PlanningFailed:
+                continue
+            return [with_gripper(correct, self.g_closed), *tail]
+        return stage.insertion
+
+    def _shifted_placement(self, stage: PlaceStage, measured: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The planned (place, pre-place) hand poses moved so the part's leading end meets its goal."""
+        pl = stage.placement
+        axis = pl.tcp_preplace[:3, 3] - pl.tcp_place[:3, 3]
+        axis /= np.linalg.norm(axis)
+        planned_part = pl.tcp_place @ stage.held.tcp_from_part
+        vertices = np.asarray(self.caster.mesh.vertices)
+        height = vertices @ (planned_part[:3, :3].T @ axis)  # along the insertion axis, part frame
+        tip = np.append(vertices[height <= height.min() + 1e-3].mean(axis=0), 1.0)
+        shift = (planned_part @ tip - pl.tcp_place @ measured @ tip)[:3]
+        place, pre = pl.tcp_place.copy(), pl.tcp_preplace.copy()
+        place[:3, 3] += shift
+        pre[:3, 3] += shift
+        return place, pre
 
 
 # ---------------------------------------------------------------- registry
@@ -359,7 +427,7 @@ register_expert("peg_in_hole", ExpertConfig(grasp=GraspConfig(depth=(0.1, 0.25),
 register_expert(
     "one_leg",
     ExpertConfig(
-        grasp=GraspConfig(depth=(0.42, 0.5), max_tilt=np.deg2rad(10.0), n_points=2500),
+        grasp=GraspConfig(depth=(0.42, 0.5), max_tilt=np.deg2rad(45.0), n_points=2500),
         # Released with its foot inside the socket ring: the small arms cannot hold a leg upright low enough
         # to push it all the way down.
         placement=PlacementConfig(release_height=0.008),

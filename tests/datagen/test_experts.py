@@ -48,7 +48,7 @@ def test_expert_is_reproducible_under_a_seed_and_noise_changes_the_motion():
 def _planned_grasp(env, expert, seed: int) -> np.ndarray:
     env.reset(seed=seed)
     expert.reset(env, np.random.default_rng(seed))
-    return expert._pending_place.held.tcp_from_part
+    return expert._plan.held.tcp_from_part
 
 
 def test_canonical_grasp_is_the_same_across_episodes_and_random_grasps_are_not():
@@ -73,16 +73,18 @@ def _below_target(measured: str, strict: bool):
     return pytest.mark.xfail(strict=strict, reason=f"below the 80 % target: measured {measured}")
 
 
-NO_PLACEMENT = "0/5 (no reachable placement of the upright leg for a 5-DoF wrist)"
+# A 5-DoF wrist can stand the leg up only with a tilted grasp and at the edge of its roll range: few
+# sampled grasps have a placement, and the leg shifts in the rotating jaw as it is turned upright.
+FIVE_DOF_LEG = "1/5 (few grasps with a reachable upright placement; the leg shifts in the jaw)"
 CELLS = [
     ("so100", "peg_in_hole"),
     pytest.param("so101", "peg_in_hole", marks=_below_target("3/5", strict=False)),
     ("koch", "peg_in_hole"),
     ("panda", "peg_in_hole"),
-    pytest.param("so100", "one_leg", marks=_below_target(NO_PLACEMENT, strict=True)),
-    pytest.param("so101", "one_leg", marks=_below_target(NO_PLACEMENT, strict=True)),
-    pytest.param("koch", "one_leg", marks=_below_target(NO_PLACEMENT, strict=True)),
-    pytest.param("panda", "one_leg", marks=_below_target("3/5", strict=False)),
+    pytest.param("so100", "one_leg", marks=_below_target(FIVE_DOF_LEG, strict=False)),
+    pytest.param("so101", "one_leg", marks=_below_target(FIVE_DOF_LEG, strict=False)),
+    pytest.param("koch", "one_leg", marks=_below_target(FIVE_DOF_LEG, strict=False)),
+    ("panda", "one_leg"),
 ]
 
 

@@ -2,6 +2,7 @@
 
 import time
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -16,7 +17,12 @@ from lerobot_juicer.datagen.primitives.motions import (
     cartesian_segment,
     joint_motion_poses,
 )
-from lerobot_juicer.datagen.primitives.placement import PlacementConfig, goal_part_poses, placement_poses
+from lerobot_juicer.datagen.primitives.placement import (
+    PlacementConfig,
+    goal_part_poses,
+    insertion_axis,
+    placement_poses,
+)
 from lerobot_juicer.datagen.primitives.planner import (
     JointPlanner,
     PlannerConfig,
@@ -26,6 +32,7 @@ from lerobot_juicer.datagen.primitives.planner import (
 )
 from lerobot_juicer.datagen.primitives.poses import make_pose, pose_from_quat, rotation_about
 from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+from lerobot_juicer.envs.tasks.base import Assembly, Symmetry, rotation_cosine
 from lerobot_juicer.envs.tasks.peg_in_hole import PEG_HALF
 
 
@@ -175,10 +182,29 @@ def test_placement_puts_the_part_at_the_assembled_pose_for_each_symmetry(peg_env
     part_from_tcp = make_pose([0.0, 0.0, 0.02], rotation_about([1, 0, 0], np.pi))
     cfg = PlacementConfig(release_height=0.0)
     for goal in goals:
-        place, pre = placement_poses(goal, part_from_tcp, cfg)
+        place, pre = placement_poses(goal, part_from_tcp, insertion_axis(assembly, parent), cfg)
         part_at_place = place @ np.linalg.inv(part_from_tcp)
         assert np.allclose(part_at_place[:3, 3], parent[:3, 3] + [0.0, 0.0, PEG_HALF[2]])
         assert np.allclose(pre[:3, 3] - place[:3, 3], [0.0, 0.0, cfg.approach_distance])
+
+
+def test_a_plain_rod_goes_in_either_end_first_and_is_approached_from_above_both_ways():
+    """A cylinder flipped end over end is the same part: both count, and both are pushed in from above."""
+    rod = Assembly("leg", "tabletop", (0.0, 0.0, 0.04), symmetry=Symmetry.CYLINDER)
+    parent = make_pose([0.2, 0.05, 0.01], np.eye(3))
+    goals = goal_part_poses(rod, parent)
+    ups = np.array([g[2, 2] for g in goals])
+    assert np.isclose(ups, 1.0).sum() == np.isclose(ups, -1.0).sum() == len(goals) // 2
+    flipped = goals[int(np.argmin(ups))]
+    part_from_tcp = make_pose([0.0, 0.01, 0.0], rotation_about([1, 0, 0], np.pi / 2))
+    cfg = PlacementConfig(release_height=0.003)
+    place, pre = placement_poses(flipped, part_from_tcp, insertion_axis(rod, parent), cfg)
+    assert np.allclose(pre[:3, 3] - place[:3, 3], [0.0, 0.0, cfg.approach_distance])
+    assert np.allclose((place @ np.linalg.inv(part_from_tcp))[:3, 3], [0.2, 0.05, 0.05 + 0.003])
+    q_flipped = np.zeros(4)
+    mujoco.mju_mat2Quat(q_flipped, flipped[:3, :3].flatten())
+    assert rotation_cosine(q_flipped, np.array([1.0, 0, 0, 0]), Symmetry.CYLINDER) > 0.999
+    assert rotation_cosine(q_flipped, np.array([1.0, 0, 0, 0]), Symmetry.AXIAL) < -0.999
 
 
 # ---------------------------------------------------------------- motions

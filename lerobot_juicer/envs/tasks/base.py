@@ -44,6 +44,7 @@ class Symmetry(StrEnum):
     NONE = "none"
     AXIAL = "axial"  # any rotation about the part's z axis looks the same (a round leg)
     SQUARE = "square"  # quarter turns about z look the same (a square peg)
+    CYLINDER = "cylinder"  # a plain round rod: any turn about z, and either end first
 
 
 @dataclass(frozen=True)
@@ -177,6 +178,8 @@ def rotation_cosine(q_actual: np.ndarray, q_target: np.ndarray, symmetry: Symmet
     ra, rt = ra.reshape(3, 3), rt.reshape(3, 3)
     if symmetry is Symmetry.AXIAL:
         return float(ra[:, 2] @ rt[:, 2])
+    if symmetry is Symmetry.CYLINDER:
+        return float(abs(ra[:, 2] @ rt[:, 2]))
     candidates = [0.0] if symmetry is Symmetry.NONE else [0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi]
     best = -1.0
     for yaw in candidates:

@@ -33,6 +33,7 @@ TOP_HALF = (0.045, 0.045, 0.006)
 SOCKET_AT = (0.022, 0.022)  # socket centre on the tabletop, from its centre
 SOCKET_HEIGHT, SOCKET_WALL = 0.012, 0.004
 WOOD = (0.78, 0.6, 0.4, 1)
+LEG_YAW = np.pi / 4  # nominal heading of the lying leg: diagonal, 45° off the reach direction
 
 
 @register_task("one_leg", "OneLeg")
@@ -44,7 +45,7 @@ class OneLeg(AssemblyTask):
         PartInfo("fixture", "fixture", movable=False),
     ]
     assemblies = [
-        Assembly("leg", "tabletop", (*SOCKET_AT, TOP_HALF[2] + LEG_HALF_LENGTH), symmetry=Symmetry.AXIAL)
+        Assembly("leg", "tabletop", (*SOCKET_AT, TOP_HALF[2] + LEG_HALF_LENGTH), symmetry=Symmetry.CYLINDER)
     ]
 
     def build(self, spec: mujoco.MjSpec, robot: RobotSpec) -> None:
@@ -93,7 +94,9 @@ class OneLeg(AssemblyTask):
         # The tabletop sits in its fixture; only the leg is scattered.
         leg_pos, leg_yaw = scatter(c + [0.0, -0.5 * r, LEG_RADIUS], robot, rng, randomness)
         lying = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])  # axis along world y
-        leg_quat = _mul(yaw_quat(leg_yaw + np.pi / 2), lying)
+        # Diagonal to the arm's reach, not along it: a 5-DoF wrist that picks a leg pointing straight
+        # away from its base needs a half turn of wrist roll to stand it up, beyond the SO arms' range.
+        leg_quat = _mul(yaw_quat(leg_yaw + LEG_YAW), lying)
         return {
             "tabletop": (top_pos, np.array([1.0, 0, 0, 0])),
             "fixture": (top_pos - [0, 0, TOP_HALF[2]], np.array([1.0, 0, 0, 0])),
