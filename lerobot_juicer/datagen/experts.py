@@ -32,6 +32,7 @@ from lerobot_juicer.datagen.primitives.grasp import (
     feasible_grasps,
     grasp_candidates,
     gripper_opening,
+    spun_into_arm_plane,
 )
 from lerobot_juicer.datagen.primitives.motions import (
     ArmIK,
@@ -56,6 +57,7 @@ from lerobot_juicer.datagen.primitives.planner import (
     time_parametrize,
 )
 from lerobot_juicer.datagen.primitives.poses import invert, make_pose, pose_distance, pose_from_quat
+from lerobot_juicer.envs.tasks.base import Symmetry
 
 if TYPE_CHECKING:
     from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
@@ -202,6 +204,15 @@ class PickAndInsertExpert:
         """
         cfg = self.config
         part = self.assembly.child
+        world_from_part = self._part_pose(part)
+        round_part = self.assembly.symmetry in (Symmetry.AXIAL, Symmetry.CYLINDER)
+
+        def sample(grasp_cfg: GraspConfig) -> list:
+            candidates = grasp_candidates(self.caster, part, self._env.robot, rng, grasp_cfg)
+            if round_part and len(self._env.robot.joints) < 6:
+                return spun_into_arm_plane(candidates, world_from_part)
+            return candidates
+
         groups = []
         if cfg.grasp_choice == "canonical":
             tcp = self._env.data.site("robot/tcp")
@@ -211,13 +222,13 @@ class PickAndInsertExpert:
                 tcp_setback=(float(np.mean(cfg.grasp.tcp_setback)),) * 2,
             )
             candidates = canonical_order(
-                grasp_candidates(self.caster, part, self._env.robot, rng, habit),
-                self._part_pose(part),
+                sample(habit),
+                world_from_part,
                 tcp.xmat.reshape(3, 3),
                 self._env.robot.gripper.finger_length,
             )
             groups.append((candidates, 2))
-        groups.append((grasp_candidates(self.caster, part, self._env.robot, rng, cfg.grasp), cfg.max_grasps))
+        groups.append((sample(cfg.grasp), cfg.max_grasps))
         return groups
 
     def _plan_with_grasp(self, fg: FeasibleGrasp, q0: np.ndarray) -> Plan:

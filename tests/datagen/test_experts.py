@@ -73,17 +73,17 @@ def _below_target(measured: str, strict: bool):
     return pytest.mark.xfail(strict=strict, reason=f"below the 80 % target: measured {measured}")
 
 
-# A 5-DoF wrist can stand the leg up only with a tilted grasp and at the edge of its roll range: few
-# sampled grasps have a placement, and the leg shifts in the rotating jaw as it is turned upright.
-FIVE_DOF_LEG = "1/5 (few grasps with a reachable upright placement; the leg shifts in the jaw)"
+# A 5-DoF wrist stands the leg up only from a tilted grasp, near the end of its roll range, and the leg
+# shifts in the rotating jaw as it is turned upright (landing on the socket's rim).
+FIVE_DOF_LEG = " (tilted grasps at the edge of the wrist's reach; the leg shifts in the jaw)"
 CELLS = [
     ("so100", "peg_in_hole"),
     pytest.param("so101", "peg_in_hole", marks=_below_target("3/5", strict=False)),
     ("koch", "peg_in_hole"),
     ("panda", "peg_in_hole"),
-    pytest.param("so100", "one_leg", marks=_below_target(FIVE_DOF_LEG, strict=False)),
-    pytest.param("so101", "one_leg", marks=_below_target(FIVE_DOF_LEG, strict=False)),
-    pytest.param("koch", "one_leg", marks=_below_target(FIVE_DOF_LEG, strict=False)),
+    pytest.param("so100", "one_leg", marks=_below_target("2/5" + FIVE_DOF_LEG, strict=False)),
+    pytest.param("so101", "one_leg", marks=_below_target("1/5" + FIVE_DOF_LEG, strict=False)),
+    pytest.param("koch", "one_leg", marks=_below_target("0/5" + FIVE_DOF_LEG, strict=False)),
     ("panda", "one_leg"),
 ]
 

@@ -9,7 +9,7 @@ import pytest
 from lerobot_juicer.datagen.episode import PlanningFailed
 from lerobot_juicer.datagen.primitives.collision import FINGERS, CollisionChecker, CollisionQuery, HeldPart
 from lerobot_juicer.datagen.primitives.geometry import RayCaster, part_mesh
-from lerobot_juicer.datagen.primitives.grasp import GraspConfig, grasp_candidates
+from lerobot_juicer.datagen.primitives.grasp import GraspConfig, grasp_candidates, spun_into_arm_plane
 from lerobot_juicer.datagen.primitives.motions import (
     ArmIK,
     CartesianConfig,
@@ -161,6 +161,34 @@ def test_grasp_sampling_is_deterministic_under_a_seed_and_differs_across_seeds(p
     assert len(a) > 20
     assert all(np.array_equal(x.part_from_tcp, y.part_from_tcp) for x, y in zip(a, b, strict=True))
     assert not np.allclose(a[0].part_from_tcp, c[0].part_from_tcp)
+
+
+def test_round_part_grasps_spun_about_the_axis_land_in_a_5dof_arms_plane():
+    """Turning a grasp of a lying leg about the leg's own axis keeps it a grasp and can meet the arm's plane."""
+    env = JuicerAssemblyEnv(task="one_leg", robot="so100", obs_type="state")
+    env.reset(seed=0)
+    world_from_leg = pose_from_quat(*env.part_poses()["leg"])
+    caster = RayCaster(part_mesh(env.model, "leg"))
+    sampled = grasp_candidates(caster, "leg", env.robot, np.random.default_rng(0), GraspConfig(n_points=300))
+    spun = spun_into_arm_plane(sampled, world_from_leg)
+    assert 0.5 * len(sampled) < len(spun) <= len(sampled)
+    centre = world_from_leg[:3, 3]
+    lateral = np.cross([0.0, 0.0, 1.0], [centre[0], centre[1], 0.0] / np.hypot(*centre[:2]))
+
+    def out_of_plane(g):
+        return abs(((world_from_leg @ g.part_from_tcp)[:3, 2]) @ lateral)
+
+    assert np.median([out_of_plane(g) for g in sampled]) > 0.2
+    assert max(out_of_plane(g) for g in spun) < 1e-6
+    for original in sampled[:20]:  # a turn about z keeps the distance to the axis and the height along it
+        for g in spun_into_arm_plane([original], world_from_leg):
+            for a, b in (
+                (g.part_from_tcp[:3, 3], original.part_from_tcp[:3, 3]),
+                (g.contact, original.contact),
+            ):
+                assert np.isclose(np.hypot(*a[:2]), np.hypot(*b[:2])) and np.isclose(a[2], b[2])
+            assert np.isclose(g.part_from_tcp[2, 2], original.part_from_tcp[2, 2])
+            assert g.width == original.width
 
 
 def test_grasps_are_antipodal_and_put_the_fixed_jaw_on_the_face(peg_env):

@@ -111,6 +111,36 @@ def grasp_candidates(
     return out
 
 
+def spun_into_arm_plane(candidates: list[Grasp], world_from_part: np.ndarray) -> list[Grasp]:
+    """Grasps of a round part turned about its axis until the approach lies in a 5-DoF arm's plane.
+
+    A 5-DoF arm holds only approaches in the vertical plane through its base and the hand, so nearly
+    every sampled grasp of a lying leg is out of reach. A round part looks the same turned about its
+    own axis (the part's z axis through its origin), so each grasp can be turned to the angle that puts
+    its approach in that plane, the more downward of the two; grasps that no turn brings there are
+    dropped.
+    """
+    if not candidates:
+        return []
+    centre = world_from_part[:3, 3]
+    radial = np.array([centre[0], centre[1], 0.0]) / max(np.hypot(centre[0], centre[1]), 1e-9)
+    u = world_from_part[:3, :3].T @ np.cross([0.0, 0.0, 1.0], radial)  # the plane's normal, part frame
+    a = np.array([g.part_from_tcp[:3, 2] for g in candidates])  # approaches, part frame
+    # u · Rz(psi) a = A cos(psi) + B sin(psi) + C
+    big_a = u[0] * a[:, 0] + u[1] * a[:, 1]
+    big_b = u[1] * a[:, 0] - u[0] * a[:, 1]
+    big_c = u[2] * a[:, 2]
+    amplitude = np.hypot(big_a, big_b)
+    out = []
+    for i in np.flatnonzero(amplitude > np.abs(big_c) + 1e-9):
+        base, half = np.arctan2(big_b[i], big_a[i]), np.arccos(-big_c[i] / amplitude[i])
+        turns = [make_pose(np.zeros(3), rotation_about([0, 0, 1], base + sign * half)) for sign in (1, -1)]
+        turn = max(turns, key=lambda t: -(world_from_part[:3, :3] @ t[:3, :3] @ a[i])[2])
+        g = candidates[i]
+        out.append(replace(g, part_from_tcp=turn @ g.part_from_tcp, contact=turn[:3, :3] @ g.contact))
+    return out
+
+
 def canonical_order(
     candidates: list[Grasp], world_from_part: np.ndarray, reference: np.ndarray, finger_length: float
 ) -> list[Grasp]:

@@ -2,7 +2,8 @@
 
 FurnitureBench's one_leg, in parametric primitives scaled to small arms: the leg is a cylinder, the
 socket a ring of boxes on the tabletop with a 1–2 mm radial clearance, and the tabletop rests
-against a fixed corner fixture so that pushing the leg in does not slide it away.
+against a fixed corner fixture so that pushing the leg in does not slide it away. The plain round
+leg has no top or bottom: it counts as inserted either end first.
 """
 
 from __future__ import annotations
@@ -92,7 +93,8 @@ class OneLeg(AssemblyTask):
         r = robot.workspace_radius
         top_pos = c + [0.0, 0.5 * r, TOP_HALF[2]]
         # The tabletop sits in its fixture; only the leg is scattered.
-        leg_pos, leg_yaw = scatter(c + [0.0, -0.5 * r, LEG_RADIUS], robot, rng, randomness)
+        # Far enough out that the diagonal leg's ends stay clear of the tabletop at any scatter.
+        leg_pos, leg_yaw = scatter(c + [0.0, -0.65 * r, LEG_RADIUS], robot, rng, randomness)
         lying = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])  # axis along world y
         # Diagonal to the arm's reach, not along it: a 5-DoF wrist that picks a leg pointing straight
         # away from its base needs a half turn of wrist roll to stand it up, beyond the SO arms' range.
