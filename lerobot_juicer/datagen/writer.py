@@ -134,17 +134,17 @@ class WorkDir:
 def quiet_encoders() -> None:
     """Keep the terminal for the generator's own progress bar.
 
-    Per episode, SVT-AV1 prints a dozen-line banner for each camera, `datasets` a progress bar for a
-    step of LeRobot's `save_episode`, and FFmpeg's muxer a note per video while shards merge; none of
-    it says anything a user can act on. Errors still come through. Called in every writing process
-    (spawned workers do not inherit Python-level settings).
+    Per episode, SVT-AV1 prints a dozen-line banner for each camera and `datasets` a progress bar for a
+    step of LeRobot's `save_episode`; neither says anything a user can act on. Errors still come
+    through. Called in every writing process (spawned workers do not inherit Python-level settings).
     """
     os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 reads it as each encoder starts: errors only
-    import av.logging
     import datasets
 
     datasets.disable_progress_bars()
-    av.logging.set_level(av.logging.ERROR)
+    # Not `av.logging.set_level`: it routes every FFmpeg message through a Python callback that takes the
+    # GIL from the encoder threads (two workers then ran at 1.2x one instead of 1.8x), and LeRobot
+    # restores FFmpeg's own logging around its video calls anyway.
 
 
 def write_part(spec: DatasetSpec, work: WorkDir, episode_index: int, episode: Episode, meta: dict) -> Path:
