@@ -29,9 +29,6 @@ def main() -> None:
     import logging
 
     logging.getLogger("lerobot").setLevel(logging.WARNING)
-    from lerobot_juicer.datagen.writer import quiet_encoders
-
-    quiet_encoders()
     from lerobot_juicer.datagen.demos import env_kwargs_for_generation
     from lerobot_juicer.datagen.quickstart import PegWaypointFactory
     from lerobot_juicer.datagen.runner import GenerationConfig, generate

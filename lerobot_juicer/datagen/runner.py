@@ -29,7 +29,6 @@ from lerobot_juicer.datagen.writer import (
     WorkDir,
     merge,
     provenance_features,
-    quiet_encoders,
     write_env_config,
     write_part,
 )
@@ -150,7 +149,6 @@ def _run_worker(job: _WorkerJob, events) -> None:
     """Generate the job's episodes; report each one through `events` (a queue, or a list inline)."""
     from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
 
-    quiet_encoders()
     work = WorkDir(job.work_root)
     env = JuicerAssemblyEnv(**job.env_kwargs)
     writer = _PartWriter(job.spec, work, events)

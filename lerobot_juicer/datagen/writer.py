@@ -136,21 +136,22 @@ def quiet_encoders() -> None:
 
     Per episode, SVT-AV1 prints a dozen-line banner for each camera and `datasets` a progress bar for a
     step of LeRobot's `save_episode`; neither says anything a user can act on. Errors still come
-    through. Called in every writing process (spawned workers do not inherit Python-level settings).
+    through. Called before every part. `datasets`' bars are off for good where `lerobot_juicer.datagen`
+    was imported before `datasets` (the generator commands); this covers a process that imported it first.
     """
     os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 reads it as each encoder starts: errors only
     import datasets
 
     datasets.disable_progress_bars()
     # Not `av.logging.set_level`: it routes every FFmpeg message through a Python callback that takes the
-    # GIL from the encoder threads (two workers then ran at 1.2x one instead of 1.8x), and LeRobot
-    # restores FFmpeg's own logging around its video calls anyway.
+    # GIL from the encoder threads, and LeRobot restores FFmpeg's own logging around its video calls.
 
 
 def write_part(spec: DatasetSpec, work: WorkDir, episode_index: int, episode: Episode, meta: dict) -> Path:
     """Write one episode as a finalized single-episode dataset, then move it into place atomically."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+    quiet_encoders()
     tmp = work.tmp / f"ep-{episode_index:06d}-{os.getpid()}"
     if tmp.exists():
         shutil.rmtree(tmp)

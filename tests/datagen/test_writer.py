@@ -72,13 +72,42 @@ def test_two_episodes_load_in_stock_lerobot_and_sim_state_rerenders_the_frame(tm
         assert sum(_decoded_frames(v) for v in videos) == ds.num_frames, key
 
 
-def test_generation_keeps_the_terminal_for_its_own_progress_bar(tmp_path, capfd):
-    """The encoder banners and per-step bars of the libraries underneath would bury the generator's bar."""
-    gen, env_cfg, kwargs = _setup(tmp_path, num_episodes=2)
-    _generate(gen, env_cfg, kwargs)
-    err = capfd.readouterr().err
-    assert "Svt[info]" not in err and "Map:" not in err and "Copy data and videos" not in err
-    assert "test: " in err and "2/2" in err  # the generator's own bar is still there
+def test_generation_keeps_the_terminal_for_its_own_progress_bar(tmp_path):
+    """The encoder banners and per-step bars of the libraries underneath would bury the generator's bar.
+
+    In a fresh process, as the generator commands run: `datasets` reads its setting when first imported.
+    The source re-enables the bars before every episode, as LeRobot does whenever it loads a dataset.
+    """
+    script = tmp_path / "gen.py"
+    script.write_text(
+        textwrap.dedent(
+            f"""
+            import lerobot_juicer.datagen  # noqa: F401  (first, as in the generator commands)
+            import datasets
+            from pathlib import Path
+            from lerobot_juicer.datagen.runner import GenerationConfig, generate
+            from lerobot_juicer.datagen.sources import ExpertSource, HoldPoseFactory
+            from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
+
+            inner = ExpertSource(HoldPoseFactory(8))
+
+            def source(env, seed, index):
+                datasets.enable_progress_bars()
+                return inner(env, seed=seed, index=index)
+
+            cfg = JuicerAssemblyEnvConfig(task="peg_in_hole", observation_height={SIZE}, observation_width={SIZE})
+            kwargs = {{k: v for k, v in cfg.gym_kwargs.items() if k != "max_episode_steps"}}
+            kwargs["task"] = cfg.task
+            gen = GenerationConfig(num_episodes=2, repo_id="test/demos", root=Path({str(tmp_path / "ds")!r}))
+            generate(gen, kwargs, cfg.dataset_features(), cfg.fps, "so100_follower", source, generator="test")
+            """
+        )
+    )
+    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-2000:]
+    for noise in ("Svt[info]", "Map:", "Copy data and videos"):
+        assert noise not in run.stderr, noise
+    assert "test: " in run.stderr and "2/2" in run.stderr  # the generator's own bar is still there
 
 
 def _decoded_frames(path) -> int:
