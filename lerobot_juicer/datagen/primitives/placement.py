@@ -48,15 +48,19 @@ class Placement:
     q_preplace: np.ndarray
 
 
+def _nominal_goal(assembly: Assembly, world_from_parent: np.ndarray) -> np.ndarray:
+    return world_from_parent @ pose_from_quat(assembly.rel_pos, assembly.rel_quat)
+
+
 def goal_part_poses(assembly: Assembly, world_from_parent: np.ndarray) -> list[np.ndarray]:
-    """Every world pose of the child that satisfies the assembly, one per symmetric yaw."""
-    nominal = world_from_parent @ pose_from_quat(assembly.rel_pos, assembly.rel_quat)
+    """Every world pose of the child that satisfies the assembly, one per symmetric turn."""
+    nominal = _nominal_goal(assembly, world_from_parent)
     return [nominal @ make_pose(np.zeros(3), rot) for rot in SYMMETRY_ROTATIONS[assembly.symmetry]]
 
 
 def insertion_axis(assembly: Assembly, world_from_parent: np.ndarray) -> np.ndarray:
     """The direction a child leaves its parent: the assembled child's z axis, whichever way up it goes."""
-    return (world_from_parent @ pose_from_quat(assembly.rel_pos, assembly.rel_quat))[:3, 2]
+    return _nominal_goal(assembly, world_from_parent)[:3, 2]
 
 
 def placement_poses(
