@@ -13,9 +13,9 @@ import multiprocessing as mp
 import os
 import queue as queue_lib
 import shutil
+import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -24,13 +24,13 @@ from tqdm import tqdm
 
 from lerobot_juicer.datagen.episode import Episode, PlanningFailed
 from lerobot_juicer.datagen.hub import push_dataset, write_card
+from lerobot_juicer.datagen.part_writer import PartWriter, die_with_parent
 from lerobot_juicer.datagen.writer import (
     DatasetSpec,
     WorkDir,
     merge,
     provenance_features,
     write_env_config,
-    write_part,
 )
 
 logger = logging.getLogger(__name__)
@@ -113,54 +113,28 @@ class _WorkerJob:
     keep_failures: bool
 
 
-class _PartWriter:
-    """Writes a recorded episode in a background thread while the worker records the next one.
-
-    Simulation and rendering hold one core; the encoder and parquet writing overlap them on another,
-    which hides most of the writer's cost on a single worker. At most one episode waits in memory, and
-    the "episode" event is sent only once its part is finalized on disk, so progress and `--resume`
-    count exactly the completed parts.
-    """
-
-    def __init__(self, spec: DatasetSpec, work: WorkDir, events):
-        self.spec, self.work, self.events = spec, work, events
-        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="juicer-writer")
-        self.pending: Future | None = None
-
-    def submit(self, index: int, episode: Episode, meta: dict) -> None:
-        self.wait()
-        self.pending = self.pool.submit(self._write, index, episode, meta)
-
-    def _write(self, index: int, episode: Episode, meta: dict) -> None:
-        write_part(self.spec, self.work, index, episode, meta)
-        self.events.put(("episode", index, meta))
-
-    def wait(self) -> None:
-        if self.pending is not None:
-            pending, self.pending = self.pending, None
-            pending.result()  # a writing error surfaces in the worker, not silently in the thread
-
-    def close(self) -> None:
-        self.wait()
-        self.pool.shutdown()
-
-
 def _run_worker(job: _WorkerJob, events) -> None:
-    """Generate the job's episodes; report each one through `events` (a queue, or a list inline)."""
+    """Generate the job's episodes; report each one through the `events` queue."""
     from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
 
     work = WorkDir(job.work_root)
     env = JuicerAssemblyEnv(**job.env_kwargs)
-    writer = _PartWriter(job.spec, work, events)
+    writer = PartWriter(job.spec, work, events)
     try:
         _generate_episodes(job, env, work, writer, events)
-    finally:
         writer.close()
+    finally:
+        writer.terminate()  # after an error: the part in flight is discarded, completed ones are kept
+        env.close()
     events.put(("worker_done", job.worker_id, {}))
-    env.close()
 
 
-def _generate_episodes(job: _WorkerJob, env, work: WorkDir, writer: _PartWriter, events) -> None:
+def _worker_process(job: _WorkerJob, events, parent_pid: int) -> None:
+    die_with_parent(parent_pid)
+    _run_worker(job, events)
+
+
+def _generate_episodes(job: _WorkerJob, env, work: WorkDir, writer: PartWriter, events) -> None:
     for index in job.indices:
         attempts, reasons = 0, []
         for attempt in range(job.max_attempts):
@@ -204,15 +178,24 @@ def _jsonable(value) -> bool:
         return False
 
 
-class _InlineEvents:
-    """The single-worker stand-in for the worker queue: each event updates progress as it happens."""
-
-    def __init__(self, consume: Callable[[str, dict], None]):
-        self.consume = consume
-
-    def put(self, event: tuple[str, int, dict]) -> None:
-        kind, _, meta = event
-        self.consume(kind, meta)
+def _consume_events(
+    events, n_workers: int, consume: Callable[[str, dict], None], procs: list, work: WorkDir
+) -> None:
+    """Feed every event to `consume` until each worker has said it is done."""
+    finished = 0
+    while finished < n_workers:
+        try:
+            kind, _, meta = events.get(timeout=5)
+        except queue_lib.Empty:
+            dead = [p for p in procs if not p.is_alive() and p.exitcode not in (0, None)]
+            if dead:
+                raise RuntimeError(
+                    f"worker process exited with code {dead[0].exitcode}; completed episodes "
+                    f"are kept under {work.path}, rerun with --resume=true"
+                ) from None
+            continue
+        finished += kind == "worker_done"
+        consume(kind, meta)
 
 
 def generate(
@@ -285,30 +268,26 @@ def generate(
             fps=f"{stats['frames'] / (time.perf_counter() - start):.0f}",
         )
 
+    ctx = mp.get_context("spawn")  # renderers are made in each worker, never inherited through fork
+    events = ctx.Queue()  # from the workers (failures, done) and their writers (completed episodes)
     if n_workers == 1:
-        _run_worker(jobs[0], _InlineEvents(consume))
+        # Recorded here (tracebacks, debuggers and teleop devices stay in the user's process); progress
+        # is consumed beside it as the writer process finalizes each part.
+        consumer = threading.Thread(target=_consume_events, args=(events, 1, consume, [], work), daemon=True)
+        consumer.start()
+        _run_worker(jobs[0], events)
+        consumer.join()
     elif n_workers > 1:
-        ctx = mp.get_context("spawn")  # renderers are made in each worker, never inherited through fork
-        events = ctx.Queue()
-        procs = [ctx.Process(target=_run_worker, args=(job, events), daemon=True) for job in jobs]
+        procs = [ctx.Process(target=_worker_process, args=(job, events, os.getpid())) for job in jobs]
         for p in procs:
             p.start()
-        finished = 0
-        while finished < n_workers:
-            try:
-                kind, _, meta = events.get(timeout=5)
-            except queue_lib.Empty:
-                dead = [p for p in procs if not p.is_alive() and p.exitcode not in (0, None)]
-                if dead:
-                    raise RuntimeError(
-                        f"worker process exited with code {dead[0].exitcode}; completed episodes "
-                        f"are kept under {work.path}, rerun with --resume=true"
-                    ) from None
-                continue
-            finished += kind == "worker_done"
-            consume(kind, meta)
-        for p in procs:
-            p.join()
+        try:
+            _consume_events(events, n_workers, consume, procs, work)
+        finally:
+            for p in procs:
+                if p.is_alive() and p.exitcode is None:
+                    p.join(timeout=1)
+                    p.terminate()
     bar.close()
     seconds = time.perf_counter() - start
 

@@ -7,6 +7,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -99,7 +100,9 @@ def test_generation_keeps_the_terminal_for_its_own_progress_bar(tmp_path):
             kwargs = {{k: v for k, v in cfg.gym_kwargs.items() if k != "max_episode_steps"}}
             kwargs["task"] = cfg.task
             gen = GenerationConfig(num_episodes=2, repo_id="test/demos", root=Path({str(tmp_path / "ds")!r}))
-            generate(gen, kwargs, cfg.dataset_features(), cfg.fps, "so100_follower", source, generator="test")
+            if __name__ == "__main__":  # the writer runs in a spawned process, which re-imports this file
+                features = cfg.dataset_features()
+                generate(gen, kwargs, features, cfg.fps, "so100_follower", source, generator="test")
             """
         )
     )
@@ -180,8 +183,9 @@ KILLABLE = textwrap.dedent("""
     env_cfg = JuicerAssemblyEnvConfig(task="peg_in_hole", observation_height=32, observation_width=32)
     kwargs = {k: v for k, v in env_cfg.gym_kwargs.items() if k != "max_episode_steps"} | {"task": "peg_in_hole"}
     gen = GenerationConfig(num_episodes=4, repo_id="test/killed", root=root, resume=resume, keep_failures=True)
-    generate(gen, kwargs, env_cfg.dataset_features(), 30, "so100_follower",
-             ExpertSource(HoldPoseFactory(steps=10, sleep_s=0 if resume else 0.15)), generator="test")
+    if __name__ == "__main__":
+        generate(gen, kwargs, env_cfg.dataset_features(), 30, "so100_follower",
+                 ExpertSource(HoldPoseFactory(steps=10, sleep_s=0 if resume else 0.15)), generator="test")
 """)
 
 
@@ -206,3 +210,47 @@ def test_sigkill_then_resume_keeps_every_completed_episode(tmp_path):
     assert ds.num_episodes == 4 and ds.num_frames == 4 * 15
     assert sorted(ds.meta.episodes["episode_index"]) == [0, 1, 2, 3]
     assert len(metas) == len(survivors)  # every surviving part was whole (had its metadata)
+
+
+ORPHAN = textwrap.dedent("""
+    import sys, time
+    from pathlib import Path
+    from lerobot_juicer.datagen.part_writer import PartWriter
+    from lerobot_juicer.datagen.writer import DatasetSpec, WorkDir
+    import multiprocessing as mp
+    if __name__ == "__main__":
+        work = WorkDir(Path(sys.argv[1]))
+        work.prepare(resume=False, overwrite=False)
+        events = mp.get_context("spawn").Queue()
+        writer = PartWriter(DatasetSpec("test/orphan", 30, {}, "so100_follower"), work, events)
+        time.sleep(3)  # started and waiting for episodes
+        assert writer.process.is_alive()
+        print(writer.process.pid, flush=True)
+        time.sleep(120)
+""")
+
+
+def _running(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return False
+    return state not in ("Z", "X")  # a zombie has exited; only its exit status waits to be collected
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="parent-death signal is Linux's prctl")
+def test_writer_process_dies_with_a_killed_generator(tmp_path):
+    """An orphaned writer would go on writing parts while a `--resume` run reads the same folder."""
+    script = tmp_path / "orphan.py"
+    script.write_text(ORPHAN)
+    proc = subprocess.Popen(
+        [sys.executable, str(script), str(tmp_path / "ds")], stdout=subprocess.PIPE, text=True
+    )
+    writer_pid = int(proc.stdout.readline())
+    assert _running(writer_pid)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    deadline = time.time() + 10
+    while time.time() < deadline and _running(writer_pid):
+        time.sleep(0.1)
+    assert not _running(writer_pid)
