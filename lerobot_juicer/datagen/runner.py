@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
+from lerobot.configs.video import RGBEncoderConfig, rgb_encoder_defaults
 from tqdm import tqdm
 
 from lerobot_juicer.datagen.episode import Episode, PlanningFailed
@@ -59,6 +60,9 @@ class GenerationConfig:
     max_attempts: int = 3
     # Keep unsuccessful episodes too (they carry `success=false` in the card's counts).
     keep_failures: bool = False
+    # Camera video encoding, as LeRobot's `--dataset.rgb_encoder.*`: AV1 by default; `--rgb_encoder.vcodec=h264
+    # --rgb_encoder.preset=veryfast` encodes about 5x faster (bench_writer.py), for larger files.
+    rgb_encoder: RGBEncoderConfig = field(default_factory=rgb_encoder_defaults)
 
     def validate(self) -> None:
         for name in ("num_episodes", "num_workers", "max_attempts"):
@@ -118,14 +122,16 @@ def _run_worker(job: _WorkerJob, events) -> None:
     from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
 
     work = WorkDir(job.work_root)
-    env = JuicerAssemblyEnv(**job.env_kwargs)
-    writer = PartWriter(job.spec, work, events)
+    writer = PartWriter(job.spec, work, events)  # first: its start-up overlaps the env's and episode 1's
+    env = None
     try:
+        env = JuicerAssemblyEnv(**job.env_kwargs)
         _generate_episodes(job, env, work, writer, events)
         writer.close()
     finally:
         writer.terminate()  # after an error: the part in flight is discarded, completed ones are kept
-        env.close()
+        if env is not None:
+            env.close()
     events.put(("worker_done", job.worker_id, {}))
 
 
@@ -219,7 +225,13 @@ def generate(
 
         probe = JuicerAssemblyEnv(**{**env_kwargs, "obs_type": "state"})
         state_size = probe.state_size
-    spec = DatasetSpec(gen.repo_id, fps, {**features, **provenance_features(state_size)}, robot_type)
+    spec = DatasetSpec(
+        gen.repo_id,
+        fps,
+        {**features, **provenance_features(state_size)},
+        robot_type,
+        rgb_encoder=gen.rgb_encoder,
+    )
 
     done = work.completed()
     failed = (

@@ -17,11 +17,12 @@ import json
 import logging
 import os
 import shutil
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from lerobot.configs.video import RGBEncoderConfig, rgb_encoder_defaults
 
 from lerobot_juicer.datagen.episode import Episode
 
@@ -55,6 +56,8 @@ class DatasetSpec:
     streaming_encoding: bool = True
     # Threads per video encoder; 1 keeps each worker process on its own core, so workers scale.
     encoder_threads: int | None = 1
+    # LeRobot's camera encoder settings (codec, quality, preset); its defaults: AV1, the Hub's format.
+    rgb_encoder: RGBEncoderConfig = field(default_factory=rgb_encoder_defaults)
 
 
 def episode_to_frames(episode: Episode, features: dict[str, dict]) -> list[dict[str, Any]]:
@@ -164,6 +167,7 @@ def write_part(spec: DatasetSpec, work: WorkDir, episode_index: int, episode: Ep
         use_videos=spec.use_videos,
         streaming_encoding=spec.streaming_encoding,
         encoder_threads=spec.encoder_threads,
+        rgb_encoder=spec.rgb_encoder,
         # The streaming encoder drops frames when its queue is full (right for live cameras, wrong here):
         # a queue that holds the whole episode never fills, so every frame is encoded.
         encoder_queue_maxsize=len(episode.frames) + 1,

@@ -144,6 +144,20 @@ def test_two_workers_write_two_shards_merged_into_one_dataset(tmp_path):
     assert sorted(ds.meta.episodes["episode_index"]) == [0, 1, 2, 3]
 
 
+def test_camera_codec_is_chosen_with_lerobots_encoder_flags(tmp_path):
+    from lerobot.configs.video import RGBEncoderConfig
+
+    gen, env_cfg, kwargs = _setup(tmp_path, num_episodes=1)
+    gen.rgb_encoder = RGBEncoderConfig(vcodec="h264", preset="veryfast")
+    _generate(gen, env_cfg, kwargs)
+    ds = LeRobotDataset("test/demos", root=tmp_path / "ds")
+    for key in ds.meta.video_keys:
+        assert ds.meta.features[key]["info"]["video.codec"] == "h264", ds.meta.features[key]["info"]
+    assert ds[3]["observation.images.front"].shape == (3, SIZE, SIZE)
+    with pytest.raises(ValueError, match="libsvtav1"):
+        RGBEncoderConfig(vcodec="mpeg2")  # LeRobot's own check lists the valid codecs
+
+
 def test_refuses_to_overwrite_and_rejects_bad_counts(tmp_path):
     gen, env_cfg, kwargs = _setup(tmp_path, num_episodes=1)
     _generate(gen, env_cfg, kwargs)
