@@ -21,7 +21,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
-import draccus
+from lerobot_juicer.cli import parse_flags
 
 logger = logging.getLogger(__name__)
 
@@ -411,7 +411,7 @@ def run(cfg: PipelineConfig) -> dict:
 def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     logging.getLogger("lerobot").setLevel(logging.WARNING)
-    state = run(draccus.parse(PipelineConfig))
+    state = run(parse_flags(PipelineConfig))
     logger.info(
         "success: %.0f%% after round 1, %.0f%% after collect-and-infer; report at %s",
         100 * state["eval_1"]["success"],

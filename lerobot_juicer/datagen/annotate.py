@@ -17,8 +17,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import draccus
-
+from lerobot_juicer.cli import parse_flags
 from lerobot_juicer.datagen.annotation import (
     load_dataset,
     propose_bottlenecks,
@@ -140,7 +139,7 @@ def serve(cfg: AnnotateConfig, dataset) -> None:
 
 def main(argv: Sequence[str] | None = None) -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    cfg = draccus.parse(AnnotateConfig, args=argv)
+    cfg = parse_flags(AnnotateConfig, args=argv)
     try:
         dataset = open_dataset(cfg)
         if cfg.auto:

@@ -16,9 +16,9 @@ import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import draccus
 import numpy as np
 
+from lerobot_juicer.cli import parse_flags
 from lerobot_juicer.datagen.annotation import BOTTLENECK, read_bottlenecks, require_sim_state
 from lerobot_juicer.datagen.episode import Episode, Frame, PlanningFailed, Source
 from lerobot_juicer.datagen.runner import GenerationConfig, GenerationReport, generate
@@ -338,7 +338,7 @@ def run(cfg: AugmentConfig, perturbation_override: Perturbation | None = None) -
 def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     logging.getLogger("lerobot").setLevel(logging.WARNING)
-    report = run(draccus.parse(AugmentConfig))
+    report = run(parse_flags(AugmentConfig))
     logger.info(
         "accepted %d of %d candidates (%.0f%%); rejections: %s",
         report.successes,

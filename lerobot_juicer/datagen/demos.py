@@ -9,8 +9,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 
-import draccus
-
+from lerobot_juicer.cli import parse_flags
 from lerobot_juicer.datagen.episode import Source
 from lerobot_juicer.datagen.runner import GenerationConfig, GenerationReport, generate
 from lerobot_juicer.datagen.sources import ExpertSource
@@ -107,7 +106,7 @@ def run(cfg: DemosConfig) -> GenerationReport:
 def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     logging.getLogger("lerobot").setLevel(logging.WARNING)
-    cfg = draccus.parse(DemosConfig)
+    cfg = parse_flags(DemosConfig)
     if cfg.teleop.type:
         from lerobot_juicer.datagen.teleop import describe_keymap
 

@@ -17,9 +17,9 @@ import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import draccus
 import numpy as np
 
+from lerobot_juicer.cli import parse_flags
 from lerobot_juicer.datagen.episode import Episode, Frame, Source
 from lerobot_juicer.datagen.runner import GenerationConfig, GenerationReport, generate
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
@@ -216,7 +216,7 @@ def run(cfg: HarvestConfig) -> GenerationReport:
 def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     logging.getLogger("lerobot").setLevel(logging.WARNING)
-    cfg = draccus.parse(HarvestConfig)
+    cfg = parse_flags(HarvestConfig)
     try:
         report = run(cfg)
     except (RuntimeError, ValueError) as e:

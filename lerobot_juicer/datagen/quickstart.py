@@ -15,9 +15,9 @@ import logging
 from dataclasses import dataclass
 from pathlib import Path
 
-import draccus
 import numpy as np
 
+from lerobot_juicer.cli import parse_flags
 from lerobot_juicer.envs.ik import matrix_to_rot6d
 
 logger = logging.getLogger(__name__)
@@ -159,7 +159,7 @@ def _contact_sheet(dataset, path: Path, n: int = 6) -> None:
 def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     logging.getLogger("lerobot").setLevel(logging.WARNING)  # aggregation chatter
-    cfg = draccus.parse(QuickstartConfig)
+    cfg = parse_flags(QuickstartConfig)
     summary = run(cfg)
     lines = [
         f"wrote {summary['episodes']} episodes / {summary['frames']} frames to {summary['dataset']}",
