@@ -336,14 +336,34 @@ class PickAndInsertExpert:
         insert = cartesian_segment(self.ik, q_pre, tcp_place, cfg.insertion, start=tcp_pre)
         q_place = insert[-1]
         release = gripper_segment(q_place, self.g_closed, self.g_open, cfg.gripper_steps)
-        back = make_pose(tcp_place[:3, 3] - tcp_place[:3, 2] * cfg.retreat_distance, tcp_place[:3, :3])
-        retreat = cartesian_segment(self.ik, q_place, back, cfg.approach, start=tcp_place)
+        retreat = self._retreat(q_place, tcp_place, tcp_pre)
         return [
             with_gripper(insert, self.g_closed),
             hold(np.append(q_place, self.g_closed), cfg.settle_steps),
             release,
             with_gripper(retreat, self.g_open),
         ]
+
+    def _retreat(self, q_place: np.ndarray, tcp_place: np.ndarray, tcp_pre: np.ndarray) -> np.ndarray:
+        """Back out of the released part: along the approach, else straight back up the insertion axis.
+
+        A 5-DoF hand pitched down over the parent often cannot back off the full distance along its
+        approach (that drives the wrist into the base); the part is already released, so any way out
+        that clears the fingers will do, and a plan should not be lost for it.
+
+        Raises:
+            PlanningFailed: neither way out is reachable.
+        """
+        cfg = self.config
+        up = tcp_pre[:3, 3] - tcp_place[:3, 3]
+        last: PlanningFailed | None = None
+        for away in (-tcp_place[:3, 2], up / (np.linalg.norm(up) or 1.0)):
+            back = make_pose(tcp_place[:3, 3] + away * cfg.retreat_distance, tcp_place[:3, :3])
+            try:
+                return cartesian_segment(self.ik, q_place, back, cfg.approach, start=tcp_place)
+            except PlanningFailed as err:
+                last = err
+        raise last
 
     def _measured_grasp(self, part: str) -> np.ndarray:
         """Where the part really sits in the hand (tcp_from_part), from the simulation."""

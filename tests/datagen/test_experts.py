@@ -81,9 +81,13 @@ CELLS = [
     pytest.param("so101", "peg_in_hole", marks=_below_target("3/5", strict=False)),
     ("koch", "peg_in_hole"),
     ("panda", "peg_in_hole"),
-    pytest.param("so100", "one_leg", marks=_below_target("2/5" + FIVE_DOF_LEG, strict=False)),
-    pytest.param("so101", "one_leg", marks=_below_target("1/5" + FIVE_DOF_LEG, strict=False)),
-    pytest.param("koch", "one_leg", marks=_below_target("0/5" + FIVE_DOF_LEG, strict=False)),
+    pytest.param("so100", "one_leg", marks=_below_target("3/5" + FIVE_DOF_LEG, strict=False)),
+    pytest.param("so101", "one_leg", marks=_below_target("3/5" + FIVE_DOF_LEG, strict=False)),
+    pytest.param(
+        "koch",
+        "one_leg",
+        marks=_below_target("0/5 (the leg slips out of the weak jaw on the lift)", strict=False),
+    ),
     ("panda", "one_leg"),
 ]
 
