@@ -85,6 +85,9 @@ class ExpertConfig:
     gripper_steps: int = 15
     settle_steps: int = 8
     replan_tolerance: tuple[float, float] = (0.002, np.deg2rad(3.0))  # grasp drift that triggers a re-plan
+    # m above the place pose where the insertion stops to measure the grasp and re-aim, nearest last: for
+    # a part that keeps turning in the jaws while it is lowered (a leg held across its diameter).
+    reaim_heights: tuple[float, ...] = ()
 
 
 @dataclass
@@ -345,24 +348,27 @@ class PickAndInsertExpert:
         ]
 
     def _retreat(self, q_place: np.ndarray, tcp_place: np.ndarray, tcp_pre: np.ndarray) -> np.ndarray:
-        """Back out of the released part: along the approach, else straight back up the insertion axis.
+        """Back out of the released part: along the approach, else straight back up the insertion axis;
+        the full retreat distance, else half of it.
 
         A 5-DoF hand pitched down over the parent often cannot back off the full distance along its
-        approach (that drives the wrist into the base); the part is already released, so any way out
-        that clears the fingers will do, and a plan should not be lost for it.
+        approach (that drives the wrist into the base), and one pointing straight down runs out of reach
+        a few centimetres up (the SO-101 over the peg's hole); the part is already released, so any way
+        out that clears the fingers will do, and a plan should not be lost for it.
 
         Raises:
-            PlanningFailed: neither way out is reachable.
+            PlanningFailed: no way out is reachable.
         """
         cfg = self.config
         up = tcp_pre[:3, 3] - tcp_place[:3, 3]
         last: PlanningFailed | None = None
-        for away in (-tcp_place[:3, 2], up / (np.linalg.norm(up) or 1.0)):
-            back = make_pose(tcp_place[:3, 3] + away * cfg.retreat_distance, tcp_place[:3, :3])
-            try:
-                return cartesian_segment(self.ik, q_place, back, cfg.approach, start=tcp_place)
-            except PlanningFailed as err:
-                last = err
+        for distance in (cfg.retreat_distance, cfg.retreat_distance / 2):
+            for away in (-tcp_place[:3, 2], up / (np.linalg.norm(up) or 1.0)):
+                back = make_pose(tcp_place[:3, 3] + away * distance, tcp_place[:3, :3])
+                try:
+                    return cartesian_segment(self.ik, q_place, back, cfg.approach, start=tcp_place)
+                except PlanningFailed as err:
+                    last = err
         raise last
 
     def _measured_grasp(self, part: str) -> np.ndarray:
@@ -386,35 +392,59 @@ class PickAndInsertExpert:
         return [plan.place.transit]
 
     def _reaim_insertion(self) -> list[np.ndarray]:
-        """Correct the insertion for what slipped in transit (a straight move to a corrected pre-place).
+        """At the pre-place pose: correct the insertion for what slipped in transit, down to the first
+        re-aim height; the planned insertion if no correction is reachable."""
+        pl = self._plan.place.placement
+        start = float(np.linalg.norm(pl.tcp_preplace[:3, 3] - pl.tcp_place[:3, 3]))
+        segments = self._descend((start, *self.config.reaim_heights))
+        return self._plan.place.insertion if segments is None else segments
 
-        First the full correction (the part upright again); a 5-DoF wrist often cannot turn the few
-        degrees that takes low over the parent, so then the shift alone that puts the part's leading end
-        over its goal, the tilt left for the parent's walls to take out.
+    def _descend(self, heights: tuple[float, ...]) -> list[np.ndarray] | None:
+        """From the hand's pose near `heights[0]` above the place: a straight move to the re-aimed pose at
+        that height, then down to the next height (where this runs again), or in, release and back out.
+
+        Re-aimed from the grasp measured now: first the full correction (the part upright again); a 5-DoF
+        wrist often cannot turn the few degrees that takes low over the parent, so then the shift alone
+        that puts the part's leading end over its goal, the tilt left for the parent's walls to take out.
+        None when neither is reachable.
         """
         stage = self._plan.place
         measured = self._measured_grasp(stage.held.name)
-        if not self._drifted(measured, stage.held.tcp_from_part):
-            return stage.insertion
-        upright = reaimed_placement(
-            self.assembly,
-            self._part_pose(self.assembly.parent),
-            invert(measured),
-            stage.placement,
-            self._env.robot,
-            self.config.placement,
-        )
-        for aimed in (upright, self._shifted_placement(stage, measured)):
-            if aimed is None:
+        pl = stage.placement
+        aims: list[tuple[np.ndarray, np.ndarray] | None] = [(pl.tcp_place, pl.tcp_preplace)]
+        if self._drifted(measured, stage.held.tcp_from_part):
+            upright = reaimed_placement(
+                self.assembly,
+                self._part_pose(self.assembly.parent),
+                invert(measured),
+                pl,
+                self._env.robot,
+                self.config.placement,
+            )
+            aims = [upright, self._shifted_placement(stage, measured)]
+        cfg = self.config.insertion
+        for aim in aims:
+            if aim is None:
                 continue
-            tcp_place, tcp_pre = aimed
+            place, pre = aim
+            axis = (pre[:3, 3] - place[:3, 3]) / np.linalg.norm(pre[:3, 3] - place[:3, 3])
+            at = [make_pose(place[:3, 3] + h * axis, place[:3, :3]) for h in heights]
             try:
-                correct = cartesian_segment(self.ik, self._q_now()[:-1], tcp_pre, self.config.insertion)
-                tail = self._insertion(correct[-1], tcp_pre, tcp_place)
+                correct = cartesian_segment(self.ik, self._q_now()[:-1], at[0], cfg)
+                if len(heights) == 1:
+                    rest = self._insertion(correct[-1], at[0], place)
+                else:
+                    rest = [
+                        with_gripper(
+                            cartesian_segment(self.ik, correct[-1], at[1], cfg, start=at[0]), self.g_closed
+                        )
+                    ]
             except PlanningFailed:
                 continue
-            return [with_gripper(correct, self.g_closed), *tail]
-        return stage.insertion
+            if len(heights) > 1:
+                self._stages.insert(0, lambda: self._descend(heights[1:]) or [])
+            return [with_gripper(correct, self.g_closed), *rest]
+        return None
 
     def _shifted_placement(self, stage: PlaceStage, measured: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The planned (place, pre-place) hand poses moved so the part's leading end meets its goal."""
@@ -462,6 +492,9 @@ register_expert(
         # Released with its foot inside the socket ring: the small arms cannot hold a leg upright low enough
         # to push it all the way down.
         placement=PlacementConfig(release_height=0.008),
+        # Re-aimed with its foot just above the socket's rim: the leg turns a few degrees more in the jaws
+        # on the way down from the pre-place pose, enough to land on the rim (SO-100 traces).
+        reaim_heights=(0.01,),
         max_grasps=40,
     ),
 )(PickAndInsertExpert)

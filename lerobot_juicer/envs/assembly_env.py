@@ -26,6 +26,10 @@ from lerobot_juicer.envs.tasks.base import PART_PREFIX, body_pose
 logger = logging.getLogger(__name__)
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+# The part to pick starts this far from every other part (a finger fits beside it); a scatter that
+# puts it closer is drawn again, up to LAYOUT_DRAWS times. A part spawned inside another is thrown off.
+PICK_ROOM = 0.008
+LAYOUT_DRAWS = 50
 
 
 class ActionSpace(StrEnum):
@@ -138,12 +142,41 @@ class JuicerAssemblyEnv(gym.Env):
         self.data.qpos[self._qadr] = home
         self.data.ctrl[self._act] = home
         self._mirror_gripper()
-        for part, (pos, quat) in self.task_impl.initial_poses(
-            self.robot, self.np_random, self.randomness
-        ).items():
-            self._place(part, pos, quat)
-        mujoco.mj_forward(self.model, self.data)
+        self._draw_layout()
         return self._observation(), self._info()
+
+    def _draw_layout(self) -> None:
+        for _ in range(LAYOUT_DRAWS):
+            for part, (pos, quat) in self.task_impl.initial_poses(
+                self.robot, self.np_random, self.randomness
+            ).items():
+                self._place(part, pos, quat)
+            mujoco.mj_forward(self.model, self.data)
+            if self._pick_room() > PICK_ROOM:
+                return
+        logger.warning(
+            "%s: no layout with %.0f mm around the part to pick in %d draws",
+            self.task,
+            1e3 * PICK_ROOM,
+            LAYOUT_DRAWS,
+        )
+
+    def _pick_room(self) -> float:
+        """Smallest gap between a part some assembly picks up and any other part."""
+        m = self.model
+        geoms = {
+            p.name: np.flatnonzero(m.geom_bodyid == m.body(PART_PREFIX + p.name).id)
+            for p in self.task_impl.parts
+        }
+        fromto = np.zeros(6)
+        gaps = [
+            mujoco.mj_geomDistance(m, self.data, int(i), int(j), 2 * PICK_ROOM, fromto)
+            for child in {a.child for a in self.task_impl.assemblies}
+            for other in set(geoms) - {child}
+            for i in geoms[child]
+            for j in geoms[other]
+        ]
+        return min(gaps, default=np.inf)
 
     def step(self, action: np.ndarray):
         ctrl = self._action_to_ctrl(np.asarray(action, dtype=np.float64))

@@ -30,6 +30,9 @@ class SceneOptions:
     shadows: bool = False  # over 10x slower on a CPU renderer
     reflections: bool = False
     physics_dt: float = 0.002  # target physics step; adjusted so that steps divide the control period
+    # MuJoCo's no-slip pass after each solve: without it a part squeezed between two jaws creeps through
+    # them (soft-contact slip), and a 5-DoF arm's leg turned upright landed on the socket's rim.
+    noslip_iterations: int = 3
     fps: int = 30
     robot_model: str | None = None  # path of an MJCF replacing the built-in arm (see load_robot_model)
 
@@ -62,6 +65,7 @@ def build_scene(robot: RobotSpec, task: AssemblyTask, options: SceneOptions) -> 
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.impratio = 10.0
+    spec.option.noslip_iterations = options.noslip_iterations
     h, w = options.image_size
     spec.visual.global_.offheight = max(h, 480)
     spec.visual.global_.offwidth = max(w, 640)

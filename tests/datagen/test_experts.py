@@ -8,6 +8,7 @@ from lerobot_juicer.datagen.experts import EXPERTS, make_expert
 from lerobot_juicer.datagen.primitives.poses import pose_distance
 from lerobot_juicer.datagen.recorder import record_episode
 from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+from lerobot_juicer.envs.robot_catalog import ROBOTS
 
 
 def _run(task: str, robot: str, seed: int, **kw):
@@ -68,28 +69,29 @@ def test_canonical_grasp_is_the_same_across_episodes_and_random_grasps_are_not()
         make_expert("peg_in_hole", grasp_choice="nearest")
 
 
-def _below_target(measured: str, strict: bool):
-    """Cells measured below the 80 % target (issue 5, still open): kept running so a fix shows up."""
-    return pytest.mark.xfail(strict=strict, reason=f"below the 80 % target: measured {measured}")
+def test_insertion_stops_to_re_aim_at_each_height_and_still_succeeds():
+    """A part that keeps turning in the jaws on the way down is re-aimed just above its parent."""
+    from dataclasses import replace
+
+    from lerobot_juicer.datagen.experts import TASK_CONFIGS, PickAndInsertExpert
+
+    calls = []
+
+    class Recorded(PickAndInsertExpert):
+        def _descend(self, heights):
+            calls.append(tuple(round(h, 4) for h in heights))
+            return super()._descend(heights)
+
+    env = JuicerAssemblyEnv(task="peg_in_hole", robot="so100", obs_type="state")
+    expert = Recorded(replace(TASK_CONFIGS["peg_in_hole"], reaim_heights=(0.02, 0.01)))
+    episode = record_episode(env, expert, seed=0, max_steps=int(env.task_impl.episode_seconds * 30))
+    assert episode.success, episode.metadata
+    pre = round(expert.config.placement.approach_distance, 4)  # the pre-place pose, first
+    assert calls == [(pre, 0.02, 0.01), (0.02, 0.01), (0.01,)]
 
 
-# A 5-DoF wrist stands the leg up only from a tilted grasp, near the end of its roll range, and the leg
-# shifts in the rotating jaw as it is turned upright (landing on the socket's rim).
-FIVE_DOF_LEG = " (tilted grasps at the edge of the wrist's reach; the leg shifts in the jaw)"
-CELLS = [
-    ("so100", "peg_in_hole"),
-    pytest.param("so101", "peg_in_hole", marks=_below_target("3/5", strict=False)),
-    ("koch", "peg_in_hole"),
-    ("panda", "peg_in_hole"),
-    pytest.param("so100", "one_leg", marks=_below_target("3/5" + FIVE_DOF_LEG, strict=False)),
-    pytest.param("so101", "one_leg", marks=_below_target("3/5" + FIVE_DOF_LEG, strict=False)),
-    pytest.param(
-        "koch",
-        "one_leg",
-        marks=_below_target("0/5 (the leg slips out of the weak jaw on the lift)", strict=False),
-    ),
-    ("panda", "one_leg"),
-]
+# Every robot built on every task with an expert, at the 80 % target (issue 5): seeds 0-4, no retries.
+CELLS = [(robot, task) for task in EXPERTS for robot in ROBOTS]
 
 
 @pytest.mark.slow

@@ -42,6 +42,32 @@ def test_every_robot_and_task_simulates_one_second_warning_free(task, robot):
         assert 0.0 <= pos[2] < 0.1, (name, pos)
 
 
+@pytest.mark.parametrize("randomness", ["low", "med", "high"])
+@pytest.mark.parametrize("robot", list(ROBOTS))
+@pytest.mark.parametrize("task", list(TASKS))
+def test_the_part_to_pick_starts_clear_of_the_others(task, robot, randomness):
+    """Room for a finger beside it; a part spawned inside another is thrown off at the first step (the
+    Koch's leg was, at every reset, when the layout scaled with the arm and the tabletop did not)."""
+    env = make(task, robot, obs_type="state", randomness=randomness)
+    m = env.model
+    geoms = {
+        name: [g for g in range(m.ngeom) if m.geom_bodyid[g] == m.body(f"{PART_PREFIX}{name}").id]
+        for name in env.part_poses()
+    }
+    fromto = np.zeros(6)
+    for seed in range(8):
+        env.reset(seed=seed)
+        for child in {a.child for a in env.task_impl.assemblies}:
+            for other in set(geoms) - {child}:
+                gap = min(
+                    mujoco.mj_geomDistance(m, env.data, i, j, 0.05, fromto)
+                    for i in geoms[child]
+                    for j in geoms[other]
+                )
+                assert gap > 0.008, (seed, child, other, gap)
+    env.close()
+
+
 def test_state_round_trip_replays_bit_for_bit():
     env = make("one_leg", obs_type="state")
     env.reset(seed=3)

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lerobot_juicer.envs.tasks.base import (
+    RANDOMNESS_SCALE,
     Assembly,
     AssemblyTask,
     PartInfo,
@@ -35,6 +36,7 @@ SOCKET_AT = (0.022, 0.022)  # socket centre on the tabletop, from its centre
 SOCKET_HEIGHT, SOCKET_WALL = 0.012, 0.004
 WOOD = (0.78, 0.6, 0.4, 1)
 LEG_YAW = np.pi / 4  # nominal heading of the lying leg: diagonal, 45° off the reach direction
+LEG_ROOM = 0.012  # m between the lying leg and the tabletop's edge: a finger must fit down beside the leg
 
 
 @register_task("one_leg", "OneLeg")
@@ -92,9 +94,12 @@ class OneLeg(AssemblyTask):
         c = np.array([*robot.workspace_center, 0.0])
         r = robot.workspace_radius
         top_pos = c + [0.0, 0.5 * r, TOP_HALF[2]]
-        # The tabletop sits in its fixture; only the leg is scattered.
-        # Far enough out that the diagonal leg's ends stay clear of the tabletop at any scatter.
-        leg_pos, leg_yaw = scatter(c + [0.0, -0.65 * r, LEG_RADIUS], robot, rng, randomness)
+        # The tabletop sits in its fixture; only the leg is scattered, in front of the tabletop's edge by
+        # LEG_ROOM at any scatter: the tabletop is the same size for every arm while the scatter scales with
+        # the arm, so a fraction of the reach put the Koch's leg inside the tabletop at every reset.
+        frac, yaw_deg = RANDOMNESS_SCALE[randomness]
+        leg_y = top_pos[1] - TOP_HALF[1] - LEG_ROOM - _leg_half_width(yaw_deg) - frac * r
+        leg_pos, leg_yaw = scatter(np.array([c[0], leg_y, LEG_RADIUS]), robot, rng, randomness)
         lying = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])  # axis along world y
         # Diagonal to the arm's reach, not along it: a 5-DoF wrist that picks a leg pointing straight
         # away from its base needs a half turn of wrist roll to stand it up, beyond the SO arms' range.
@@ -104,6 +109,12 @@ class OneLeg(AssemblyTask):
             "fixture": (top_pos - [0, 0, TOP_HALF[2]], np.array([1.0, 0, 0, 0])),
             "leg": (leg_pos, leg_quat),
         }
+
+
+def _leg_half_width(yaw_deg: float) -> float:
+    """The lying leg's largest half extent along the tabletop's depth (y), over its scattered headings."""
+    headings = LEG_YAW + np.deg2rad(np.linspace(-yaw_deg, yaw_deg, 181))
+    return float(np.max(LEG_HALF_LENGTH * np.abs(np.sin(headings)) + LEG_RADIUS * np.abs(np.cos(headings))))
 
 
 def _mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
