@@ -61,7 +61,7 @@ class GenerationConfig:
     # Keep unsuccessful episodes too (they carry `success=false` in the card's counts).
     keep_failures: bool = False
     # Camera video encoding, as LeRobot's `--dataset.rgb_encoder.*`: AV1 by default; `--rgb_encoder.vcodec=h264
-    # --rgb_encoder.preset=veryfast` encodes about 5x faster (bench_writer.py), for larger files.
+    # --rgb_encoder.preset=veryfast` encodes a 96² frame in 0.6 ms instead of 2.8 (one thread), for larger files.
     rgb_encoder: RGBEncoderConfig = field(default_factory=rgb_encoder_defaults)
 
     def validate(self) -> None:
