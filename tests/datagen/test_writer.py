@@ -60,7 +60,7 @@ def test_two_episodes_load_in_stock_lerobot_and_sim_state_rerenders_the_frame(tm
     env.reset(seed=0)
     image = env.render_state(frame["sim_state"].numpy().astype(np.float64))["front"]
     stored = (frame["observation.images.front"].permute(1, 2, 0).numpy() * 255).round()
-    # Videos are lossy (h264): the re-render matches the decoded frame up to compression noise.
+    # Videos are lossy (AV1 by default): the re-render matches the decoded frame up to compression noise.
     assert np.abs(image.astype(float) - stored).mean() < 4.0
     other = env.render_state(ds[20]["sim_state"].numpy().astype(np.float64))["front"]  # episode 1: other seed
     assert np.abs(image.astype(float) - other).mean() > 0.3
