@@ -113,6 +113,12 @@ def _stack(segments: list[np.ndarray]) -> np.ndarray:
     return np.concatenate(segments, axis=0)
 
 
+def _backoff_direction(tcp_place: np.ndarray, tcp_pre: np.ndarray) -> np.ndarray:
+    """Unit vector from a place pose to its pre-place pose: the way the part comes out of its parent."""
+    offset = tcp_pre[:3, 3] - tcp_place[:3, 3]
+    return offset / (np.linalg.norm(offset) or 1.0)
+
+
 class PickAndInsertExpert:
     """Grasp the child part of an assembly and insert it into its parent (the `Expert` protocol)."""
 
@@ -360,10 +366,9 @@ class PickAndInsertExpert:
             PlanningFailed: no way out is reachable.
         """
         cfg = self.config
-        up = tcp_pre[:3, 3] - tcp_place[:3, 3]
         last: PlanningFailed | None = None
         for distance in (cfg.retreat_distance, cfg.retreat_distance / 2):
-            for away in (-tcp_place[:3, 2], up / (np.linalg.norm(up) or 1.0)):
+            for away in (-tcp_place[:3, 2], _backoff_direction(tcp_place, tcp_pre)):
                 back = make_pose(tcp_place[:3, 3] + away * distance, tcp_place[:3, :3])
                 try:
                     return cartesian_segment(self.ik, q_place, back, cfg.approach, start=tcp_place)
@@ -427,7 +432,7 @@ class PickAndInsertExpert:
             if aim is None:
                 continue
             place, pre = aim
-            axis = (pre[:3, 3] - place[:3, 3]) / np.linalg.norm(pre[:3, 3] - place[:3, 3])
+            axis = _backoff_direction(place, pre)
             at = [make_pose(place[:3, 3] + h * axis, place[:3, :3]) for h in heights]
             try:
                 correct = cartesian_segment(self.ik, self._q_now()[:-1], at[0], cfg)
@@ -449,8 +454,7 @@ class PickAndInsertExpert:
     def _shifted_placement(self, stage: PlaceStage, measured: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The planned (place, pre-place) hand poses moved so the part's leading end meets its goal."""
         pl = stage.placement
-        axis = pl.tcp_preplace[:3, 3] - pl.tcp_place[:3, 3]
-        axis /= np.linalg.norm(axis)
+        axis = _backoff_direction(pl.tcp_place, pl.tcp_preplace)
         planned_part = pl.tcp_place @ stage.held.tcp_from_part
         vertices = np.asarray(self.caster.mesh.vertices)
         height = vertices @ (planned_part[:3, :3].T @ axis)  # along the insertion axis, part frame

@@ -105,6 +105,10 @@ class JuicerAssemblyEnv(gym.Env):
             "wrist": self.model.camera(ROBOT_PREFIX + "wrist").id,
         }
         self._renderer: mujoco.Renderer | None = None  # created on first render, in the process that renders
+        self._part_geoms = {  # part name -> its geoms, for the layout's clearance check
+            p.name: np.flatnonzero(self.model.geom_bodyid == self.model.body(PART_PREFIX + p.name).id)
+            for p in self.task_impl.parts
+        }
         self._ik = None
         self._warned_bad_action = False
         self._failure: str | None = None
@@ -163,14 +167,10 @@ class JuicerAssemblyEnv(gym.Env):
 
     def _pick_room(self) -> float:
         """Smallest gap between a part some assembly picks up and any other part."""
-        m = self.model
-        geoms = {
-            p.name: np.flatnonzero(m.geom_bodyid == m.body(PART_PREFIX + p.name).id)
-            for p in self.task_impl.parts
-        }
+        geoms = self._part_geoms
         fromto = np.zeros(6)
         gaps = [
-            mujoco.mj_geomDistance(m, self.data, int(i), int(j), 2 * PICK_ROOM, fromto)
+            mujoco.mj_geomDistance(self.model, self.data, int(i), int(j), 2 * PICK_ROOM, fromto)
             for child in {a.child for a in self.task_impl.assemblies}
             for other in set(geoms) - {child}
             for i in geoms[child]
