@@ -28,12 +28,13 @@ def main() -> None:
     args = parser.parse_args()
     logging.getLogger("lerobot").setLevel(logging.WARNING)
 
-    from lerobot_juicer.datagen.annotation import load_dataset, propose_bottlenecks, write_bottlenecks
-    from lerobot_juicer.datagen.augment import AugmentConfig
-    from lerobot_juicer.datagen.augment import run as augment
+    from lerobot_juicer.datagen.annotation.flags import load_dataset, propose_bottlenecks, write_bottlenecks
+    from lerobot_juicer.datagen.augmentation.augment import AugmentConfig
+    from lerobot_juicer.datagen.augmentation.augment import run as augment
+    from lerobot_juicer.datagen.dataset.config import DatasetConfig, DatasetRef
+    from lerobot_juicer.datagen.dataset.env_sidecar import env_from_dataset
     from lerobot_juicer.datagen.demos import DemosConfig
     from lerobot_juicer.datagen.demos import run as demos
-    from lerobot_juicer.datagen.writer import env_from_dataset
     from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -44,7 +45,11 @@ def main() -> None:
             observation_height=args.image_size,
             observation_width=args.image_size,
         )
-        made = demos(DemosConfig(env=env_cfg, num_episodes=args.demos, root=root, repo_id="bench/demos"))
+        made = demos(
+            DemosConfig(
+                env=env_cfg, dataset=DatasetConfig(repo_id="bench/demos", root=root, num_episodes=args.demos)
+            )
+        )
         if made.episodes_written == 0:
             print(f"no successful {args.task} demonstrations on {args.robot}: nothing to augment")
             return
@@ -54,11 +59,9 @@ def main() -> None:
         t = time.perf_counter()
         report = augment(
             AugmentConfig(
-                source=str(root),
-                num_episodes=args.augment,
-                root=Path(tmp) / "aug",
+                input=DatasetRef(repo_id="bench/demos", root=root),
+                dataset=DatasetConfig(repo_id="bench/aug", root=Path(tmp) / "aug", num_episodes=args.augment),
                 max_attempts=1,
-                repo_id="bench/aug",
             )
         )
         wall = time.perf_counter() - t

@@ -13,9 +13,9 @@ import time
 
 import numpy as np
 
-from lerobot_juicer.datagen.episode import PlanningFailed
-from lerobot_juicer.datagen.experts import EXPERTS, make_expert
-from lerobot_juicer.datagen.recorder import record_episode
+from lerobot_juicer.datagen.experts.pick_and_insert import EXPERTS, make_expert
+from lerobot_juicer.datagen.recording.episode import PlanningFailed
+from lerobot_juicer.datagen.recording.recorder import record_episode
 from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
 from lerobot_juicer.envs.robot_catalog import ROBOTS
 

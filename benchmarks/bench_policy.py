@@ -34,7 +34,7 @@ from transformers.utils import logging as transformers_logging
 
 from lerobot_juicer.policies.juicer_dp.configuration_juicer_dp import JuicerDPConfig
 from lerobot_juicer.policies.juicer_dp.modeling_juicer_dp import JuicerDPPolicy
-from lerobot_juicer.policies.juicer_dp.random_clip import save_random_clip
+from lerobot_juicer.testing.random_clip import save_random_clip
 
 CAMERAS = ("observation.images.front", "observation.images.wrist")
 TASK = "insert the peg into the hole"

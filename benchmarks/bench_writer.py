@@ -43,19 +43,20 @@ def main() -> None:
     logging.getLogger("lerobot").setLevel(logging.WARNING)
     from lerobot.configs.video import RGBEncoderConfig
 
-    from lerobot_juicer.datagen.demos import ScriptedExpertFactory, env_kwargs_for_generation
-    from lerobot_juicer.datagen.quickstart import PegWaypointFactory
-    from lerobot_juicer.datagen.runner import GenerationConfig, generate
-    from lerobot_juicer.datagen.sources import ExpertSource
+    from lerobot_juicer.datagen.dataset.config import DatasetConfig, GenerationConfig
+    from lerobot_juicer.datagen.dataset.generate import generate
+    from lerobot_juicer.datagen.demos import ScriptedExpertFactory
+    from lerobot_juicer.datagen.experts.peg_waypoints import PegWaypointFactory
+    from lerobot_juicer.datagen.recording.producers import ExpertProducer
     from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
     from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
 
     env_cfg = JuicerAssemblyEnvConfig(
         task="peg_in_hole", observation_height=args.image_size, observation_width=args.image_size
     )
-    kwargs = env_kwargs_for_generation(env_cfg)
+    kwargs = env_cfg.generation_kwargs()
     factory = PegWaypointFactory() if args.source == "waypoints" else ScriptedExpertFactory("peg_in_hole")
-    source = ExpertSource(factory)
+    source = ExpertProducer(factory)
 
     env = JuicerAssemblyEnv(**kwargs)
     source(env, seed=0, index=0)  # warm-up: renderer, IK
@@ -73,14 +74,14 @@ def main() -> None:
     for codec, options in CODECS.items():
         for workers in (1, 2):
             with tempfile.TemporaryDirectory() as tmp:
-                gen = GenerationConfig(
-                    num_episodes=args.episodes * workers,
-                    num_workers=workers,
+                dataset = DatasetConfig(
                     repo_id="bench/w",
                     root=Path(tmp) / "ds",
-                    keep_failures=True,
-                    max_attempts=1,
+                    num_episodes=args.episodes * workers,
                     rgb_encoder=RGBEncoderConfig(**options),
+                )
+                gen = GenerationConfig(
+                    dataset=dataset, num_workers=workers, keep_failures=True, max_attempts=1
                 )
                 t = time.perf_counter()
                 report = generate(
@@ -110,7 +111,13 @@ def main() -> None:
 
 def _writer_cpu(episodes, features, rgb_encoder) -> tuple[float, float]:
     """CPU seconds per frame (all threads) of writing the recorded episodes as parts, then merging them."""
-    from lerobot_juicer.datagen.writer import DatasetSpec, WorkDir, merge, provenance_features, write_part
+    from lerobot_juicer.datagen.dataset.writer import (
+        DatasetSpec,
+        WorkDir,
+        merge,
+        provenance_features,
+        write_part,
+    )
 
     state_size = len(episodes[0].frames[0].sim_state)
     features = {**features, **provenance_features(state_size)}

@@ -40,7 +40,7 @@ def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     logging.getLogger("lerobot").setLevel(logging.WARNING)
 
-    from lerobot_juicer.pipeline import PipelineConfig, run
+    from lerobot_juicer.pipeline.loop import PipelineConfig, PipelineEnvConfig, run
 
     results: dict[str, list[float]] = {}
     for name in args.conditions:
@@ -48,8 +48,7 @@ def main() -> None:
         for seed in args.seeds:
             slug = name.replace(" ", "").replace(",", "_").replace("&", "and").replace("+", "plus")
             cfg = PipelineConfig(
-                task=args.task,
-                robot=args.robot,
+                env=PipelineEnvConfig(task=args.task, robot=args.robot),
                 preset="quick",
                 seed=seed,
                 eval_episodes=args.eval_episodes,

@@ -4,14 +4,14 @@ import json
 
 import pytest
 
-from lerobot_juicer.pipeline import STAGES, PipelineConfig, run
+from lerobot_juicer.pipeline.loop import STAGES, PipelineConfig, PipelineEnvConfig, run
 
 
 @pytest.mark.slow
 @pytest.mark.timeout(1800)  # nine stages, four of them LeRobot subprocesses: ~8 min alone, more under load
 def test_quick_pipeline_runs_end_to_end_and_resumes(tmp_path):
     cfg = PipelineConfig(
-        task="peg_in_hole",
+        env=PipelineEnvConfig(task="peg_in_hole"),
         preset="quick",
         output_dir=tmp_path / "p",
         demos=2,
@@ -39,8 +39,8 @@ def test_quick_pipeline_runs_end_to_end_and_resumes(tmp_path):
 
 def test_bad_preset_and_sizes_are_rejected(tmp_path):
     with pytest.raises(ValueError, match="quick, paper"):
-        run(PipelineConfig(preset="huge", output_dir=tmp_path))
+        PipelineConfig(preset="huge", output_dir=tmp_path)
     with pytest.raises(ValueError, match="--demos must be positive"):
-        run(PipelineConfig(demos=0, output_dir=tmp_path))
+        PipelineConfig(demos=0, output_dir=tmp_path)
     with pytest.raises(ValueError, match="so100"):
-        run(PipelineConfig(robot="ur10", output_dir=tmp_path))
+        PipelineEnvConfig(robot="ur10")

@@ -1,18 +1,14 @@
-"""`juicer-demos`: demonstrations for a task, by a scripted expert or by teleoperation, as a dataset.
-
-juicer-demos --env.task=one_leg --env.robot=so100 --num_episodes=10 --repo_id=me/one_leg_demos
-juicer-demos --env.task=peg_in_hole --teleop.type=keyboard --num_episodes=5 --repo_id=me/peg_teleop
-"""
+"""Demonstrations for a task, by a scripted expert or by teleoperation (`juicer-demos`)."""
 
 from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
 
-from lerobot_juicer.cli import parse_flags
-from lerobot_juicer.datagen.episode import Source
-from lerobot_juicer.datagen.runner import GenerationConfig, GenerationReport, generate
-from lerobot_juicer.datagen.sources import ExpertSource
+from lerobot_juicer.datagen.dataset.config import GenerationConfig, GenerationReport
+from lerobot_juicer.datagen.dataset.generate import generate
+from lerobot_juicer.datagen.recording.episode import Source
+from lerobot_juicer.datagen.recording.producers import ExpertProducer
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
 
 logger = logging.getLogger(__name__)
@@ -35,7 +31,6 @@ class DemosConfig(GenerationConfig):
     # canonical: the same grasp every episode, as a person demonstrates (what a policy learns best from);
     # random: any feasible grasp (diverse data, harder to imitate from few episodes).
     expert_grasp: str = "canonical"
-    repo_id: str = "local/juicer_demos"
 
 
 @dataclass(frozen=True)
@@ -45,7 +40,7 @@ class ScriptedExpertFactory:
     grasp_choice: str = "canonical"
 
     def __call__(self, env):
-        from lerobot_juicer.datagen.experts import make_expert
+        from lerobot_juicer.datagen.experts.pick_and_insert import make_expert
 
         return make_expert(self.task, noise=self.noise, grasp_choice=self.grasp_choice)
 
@@ -62,19 +57,13 @@ class TeleopExpertFactory:
         return make_teleop_expert(self.kind, **options)
 
 
-def env_kwargs_for_generation(env_cfg: JuicerAssemblyEnvConfig) -> dict:
-    """The worker env: the user's env config, driven in joint space (experts command joint targets)."""
-    kwargs = {k: v for k, v in env_cfg.gym_kwargs.items() if k != "max_episode_steps"}
-    return {**kwargs, "task": env_cfg.task, "action_space": "joint", "terminate_on_success": True}
-
-
 def run(cfg: DemosConfig) -> GenerationReport:
     if cfg.teleop.type:
         if cfg.num_workers != 1:
             raise ValueError("teleoperation drives one env: use --num_workers=1")
         factory, source = TeleopExpertFactory(cfg.teleop.type, cfg.teleop.port), Source.TELEOP
     else:
-        from lerobot_juicer.datagen.experts import make_expert
+        from lerobot_juicer.datagen.experts.pick_and_insert import make_expert
 
         make_expert(cfg.env.task, grasp_choice=cfg.expert_grasp)  # bad names fail now, with the choices
         factory = ScriptedExpertFactory(cfg.env.task, cfg.expert_noise, cfg.expert_grasp)
@@ -84,11 +73,11 @@ def run(cfg: DemosConfig) -> GenerationReport:
     robot = get_robot(cfg.env.robot)
     return generate(
         cfg,
-        env_kwargs=env_kwargs_for_generation(cfg.env),
+        env_kwargs=cfg.env.generation_kwargs(),
         features=cfg.env.dataset_features(),
         fps=cfg.env.fps,
         robot_type=robot.lerobot_robot_type or robot.name,
-        source=ExpertSource(
+        source=ExpertProducer(
             factory,
             source=source,
             max_steps=cfg.env.max_episode_steps,
@@ -101,33 +90,3 @@ def run(cfg: DemosConfig) -> GenerationReport:
             "expert_grasp": cfg.expert_grasp,
         },
     )
-
-
-def main() -> None:
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    logging.getLogger("lerobot").setLevel(logging.WARNING)
-    cfg = parse_flags(DemosConfig)
-    if cfg.teleop.type:
-        from lerobot_juicer.datagen.teleop import describe_keymap
-
-        logger.info("teleoperation keys:\n%s", describe_keymap())
-    try:
-        report = run(cfg)
-    except Exception as e:
-        from lerobot_juicer.datagen.teleop import TeleopClosedError, TeleopUnavailableError
-
-        if isinstance(e, TeleopUnavailableError | TeleopClosedError):
-            raise SystemExit(f"juicer-demos: {e}") from e
-        raise
-    logger.info(
-        "%d episodes at %s: success %.0f%% over %d attempts, %.0f frames/s",
-        report.episodes_written,
-        report.root,
-        100 * report.success_rate,
-        report.attempts,
-        report.frames_per_s,
-    )
-
-
-if __name__ == "__main__":
-    main()

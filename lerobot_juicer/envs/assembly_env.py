@@ -313,14 +313,14 @@ class JuicerAssemblyEnv(gym.Env):
             return self.robot.to_sim(action)
         current = self._ee_command()
         action = np.clip(np.where(bad, current, action), low, high)
-        from lerobot_juicer.envs.ik import rot6d_to_matrix
+        from lerobot_juicer.transforms import rot6d_to_matrix
 
         return self.robot.to_sim(
             self.joint_target_for_pose(action[:3], rot6d_to_matrix(action[3:9]), action[9])
         )
 
     def _ee_command(self) -> np.ndarray:
-        from lerobot_juicer.envs.ik import matrix_to_rot6d
+        from lerobot_juicer.transforms import matrix_to_rot6d
 
         site = self.data.site(ROBOT_PREFIX + "tcp")
         gripper = self.robot.to_real(self.data.ctrl[self._act])[-1]
@@ -349,7 +349,7 @@ class JuicerAssemblyEnv(gym.Env):
 
     def ee_action_for_joint_target(self, target: np.ndarray) -> np.ndarray:
         """The `ee` action (xyz, 6-D rotation, gripper) meaning the same as a joint target in real units."""
-        from lerobot_juicer.envs.ik import matrix_to_rot6d
+        from lerobot_juicer.transforms import matrix_to_rot6d
 
         position, rotation = self.ik.forward(self.robot.to_sim(target))
         return np.concatenate([position, matrix_to_rot6d(rotation), np.asarray(target)[-1:]])

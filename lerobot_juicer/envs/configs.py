@@ -108,9 +108,10 @@ class JuicerAssemblyEnvConfig(EnvConfig):
         seconds = self.episode_seconds or get_task_class(self.task).episode_seconds
         return int(round(seconds * self.fps))
 
-    @property
-    def gym_kwargs(self) -> dict:
-        return {
+    def sim_kwargs(self, **overrides) -> dict:
+        """Keyword arguments of `JuicerAssemblyEnv` for this config: the one place a config becomes an env."""
+        kwargs = {
+            "task": self.task,
             "robot": self.robot,
             "action_space": self.action_space,
             "obs_type": self.obs_type,
@@ -126,8 +127,20 @@ class JuicerAssemblyEnvConfig(EnvConfig):
             },
             "render_mode": self.render_mode,
             "robot_model": self.robot_model,
-            "max_episode_steps": self.max_episode_steps,
         }
+        return {**kwargs, **overrides}
+
+    @property
+    def gym_kwargs(self) -> dict:
+        """What LeRobot's `make_env` passes to `gym.make(self.gym_id, ...)` (the task is in the gym id)."""
+        kwargs = self.sim_kwargs(max_episode_steps=self.max_episode_steps)
+        del kwargs["task"]
+        return kwargs
+
+    def generation_kwargs(self) -> dict:
+        """The generators' env: driven in joint space (experts and policies command joint targets), ending
+        on success; the recorded action space is converted afterwards."""
+        return self.sim_kwargs(action_space="joint", terminate_on_success=True)
 
     def dataset_features(self, use_video: bool = True) -> dict[str, dict]:
         """LeRobotDataset features for recordings of this env: the real follower's schema."""

@@ -10,19 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from lerobot_juicer.envs.robots import RobotSpec, robot_model_spec
-
-
-def rot6d_to_matrix(r6: np.ndarray) -> np.ndarray:
-    """Rotation matrix from its first two columns (the continuous 6-D representation), orthonormalised."""
-    a1, a2 = np.asarray(r6[:3], float), np.asarray(r6[3:6], float)
-    b1 = a1 / max(np.linalg.norm(a1), 1e-9)
-    a2 = a2 - b1 * (b1 @ a2)
-    b2 = a2 / max(np.linalg.norm(a2), 1e-9)
-    return np.column_stack([b1, b2, np.cross(b1, b2)])
-
-
-def matrix_to_rot6d(mat: np.ndarray) -> np.ndarray:
-    return np.concatenate([mat[:, 0], mat[:, 1]])
+from lerobot_juicer.transforms import matrix_to_rot6d, rot6d_to_matrix  # noqa: F401  (the ee action's rotation)
 
 
 class EndEffectorIK:

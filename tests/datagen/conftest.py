@@ -9,7 +9,7 @@ import pytest
 @pytest.fixture(scope="session")
 def peg_demos(tmp_path_factory) -> Path:
     """Two successful scripted SO-100 peg-in-hole episodes (48 px cameras), not annotated."""
-    from lerobot_juicer.datagen.quickstart import QuickstartConfig, run
+    from lerobot_juicer.scripts.juicer_quickstart import QuickstartConfig, run
 
     out = tmp_path_factory.mktemp("peg_demos")
     run(QuickstartConfig(num_episodes=2, image_size=48, output_dir=out, seed=0, repo_id="local/peg_demos"))
@@ -19,8 +19,8 @@ def peg_demos(tmp_path_factory) -> Path:
 @pytest.fixture
 def annotated_peg_demos(peg_demos, tmp_path) -> Path:
     """A private copy of the demos with automatic bottleneck annotations."""
-    from lerobot_juicer.datagen.annotation import load_dataset, propose_bottlenecks, write_bottlenecks
-    from lerobot_juicer.datagen.writer import env_from_dataset
+    from lerobot_juicer.datagen.annotation.flags import load_dataset, propose_bottlenecks, write_bottlenecks
+    from lerobot_juicer.datagen.dataset.env_sidecar import env_from_dataset
 
     root = tmp_path / "demos"
     shutil.copytree(peg_demos, root)

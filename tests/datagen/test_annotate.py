@@ -10,17 +10,26 @@ import threading
 import urllib.error
 import urllib.request
 from contextlib import contextmanager
+from pathlib import Path
 
 import numpy as np
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from lerobot_juicer.datagen.annotate import AnnotateConfig, main, open_dataset, propose
-from lerobot_juicer.datagen.annotate_web import AnnotateServer, AnnotationSession
-from lerobot_juicer.datagen.annotation import BOTTLENECK, write_bottlenecks
-from lerobot_juicer.datagen.runner import GenerationConfig, generate
-from lerobot_juicer.datagen.sources import ExpertSource, HoldPoseFactory
+from lerobot_juicer.datagen.annotation.annotate import (
+    AnnotateConfig,
+    AnnotateError,
+    annotate,
+    open_dataset,
+    propose,
+)
+from lerobot_juicer.datagen.annotation.flags import BOTTLENECK, write_bottlenecks
+from lerobot_juicer.datagen.annotation.web import AnnotateServer, AnnotationSession
+from lerobot_juicer.datagen.dataset.config import DatasetConfig, DatasetRef, GenerationConfig
+from lerobot_juicer.datagen.dataset.generate import generate
+from lerobot_juicer.datagen.recording.producers import ExpertProducer
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
+from lerobot_juicer.testing.doubles import HoldPoseFactory
 
 SIZE = 32
 HOLD_STEPS = 8  # + 5 settle frames: 13 frames per episode
@@ -43,16 +52,18 @@ def hold_dataset(tmp_path_factory):
     """Two short episodes holding the home pose: frames to scrub, and nothing to propose."""
     root = tmp_path_factory.mktemp("hold") / "ds"
     env_cfg = JuicerAssemblyEnvConfig(task="peg_in_hole", observation_height=SIZE, observation_width=SIZE)
-    env_kwargs = {k: v for k, v in env_cfg.gym_kwargs.items() if k != "max_episode_steps"}
+    env_kwargs = env_cfg.sim_kwargs()
     generate(
         GenerationConfig(
-            num_episodes=2, repo_id="test/annotate", root=root, keep_failures=True, max_attempts=1
+            dataset=DatasetConfig(repo_id="test/annotate", root=root, num_episodes=2),
+            keep_failures=True,
+            max_attempts=1,
         ),
         {**env_kwargs, "task": env_cfg.task},
         env_cfg.dataset_features(),
         env_cfg.fps,
         "so100_follower",
-        ExpertSource(HoldPoseFactory(HOLD_STEPS)),
+        ExpertProducer(HoldPoseFactory(HOLD_STEPS)),
         generator="test",
     )
     return root
@@ -73,7 +84,7 @@ def peg_root(peg_demos, tmp_path):
 @contextmanager
 def serving(root):
     """The annotation server on a free port, in a thread, as `juicer-annotate` would run it."""
-    dataset = open_dataset(AnnotateConfig(repo_id="test/annotate", root=root))
+    dataset = open_dataset(AnnotateConfig(dataset=DatasetRef(repo_id="test/annotate", root=root)))
     server = AnnotateServer(AnnotationSession(dataset, propose), "127.0.0.1", 0)
     thread = threading.Thread(target=server.serve_forever, daemon=True)
     thread.start()
@@ -109,7 +120,13 @@ def _gripper_close_starts(root) -> list[int]:
 
 def test_auto_proposes_a_bottleneck_shortly_before_the_gripper_closes(peg_root):
     run = subprocess.run(
-        [sys.executable, "-m", "lerobot_juicer.datagen.annotate", "--auto=true", "--repo_id=test/annotate"]
+        [
+            sys.executable,
+            "-m",
+            "lerobot_juicer.datagen.annotation.annotate",
+            "--auto=true",
+            "--repo_id=test/annotate",
+        ]
         + [f"--root={peg_root}"],
         capture_output=True,
         text=True,
@@ -124,10 +141,11 @@ def test_auto_proposes_a_bottleneck_shortly_before_the_gripper_closes(peg_root):
 
 def test_auto_keeps_hand_marks_unless_replace(peg_root):
     write_bottlenecks(LeRobotDataset("test/annotate", root=peg_root), {0: [1]})
-    main(["--auto=true", "--repo_id=test/annotate", f"--root={peg_root}"])
+    ref = DatasetRef(repo_id="test/annotate", root=peg_root)
+    annotate(AnnotateConfig(dataset=ref, auto=True))
     proposed = set(_flags(peg_root)[0]) - {1}
     assert 1 in _flags(peg_root)[0] and proposed
-    main(["--auto=true", "--replace=true", "--repo_id=test/annotate", f"--root={peg_root}"])
+    annotate(AnnotateConfig(dataset=ref, auto=True, replace=True))
     assert set(_flags(peg_root)[0]) == proposed
 
 
@@ -153,14 +171,18 @@ def _plain_dataset(root, frames: int) -> None:
 def test_dataset_without_sim_state_exits_nonzero_saying_why(tmp_path):
     _plain_dataset(tmp_path / "real", frames=3)
     run = subprocess.run(
-        [sys.executable, "-m", "lerobot_juicer.datagen.annotate", "--auto=true", "--repo_id=test/annotate"]
-        + [f"--root={tmp_path / 'real'}"],
+        [
+            str(Path(sys.executable).with_name("juicer-annotate")),
+            "--auto=true",
+            "--dataset.repo_id=test/annotate",
+            f"--dataset.root={tmp_path / 'real'}",
+        ],
         capture_output=True,
         text=True,
         timeout=300,
     )
     assert run.returncode == 1
-    assert "juicer-annotate: error:" in run.stderr and "no `sim_state` column" in run.stderr
+    assert "juicer-annotate: " in run.stderr and "no `sim_state` column" in run.stderr
     assert "Traceback" not in run.stderr
 
 
@@ -176,14 +198,13 @@ def test_dataset_without_sim_state_exits_nonzero_saying_why(tmp_path):
 def test_unusable_datasets_are_refused_before_serving(tmp_path, setup, expected):
     root = tmp_path / "ds"
     setup(root)
-    with pytest.raises(SystemExit, match=expected) as exc:
-        main(["--repo_id=test/annotate", f"--root={root}", "--port=0"])
-    assert exc.value.code != 0
+    with pytest.raises(AnnotateError, match=expected):
+        annotate(AnnotateConfig(dataset=DatasetRef(repo_id="test/annotate", root=root), port=0))
 
 
 def test_episode_flag_out_of_range_is_refused(hold_root):
-    with pytest.raises(SystemExit, match=r"--episode=5: the dataset has episodes 0\.\.1"):
-        main(["--repo_id=test/annotate", f"--root={hold_root}", "--episode=5"])
+    with pytest.raises(AnnotateError, match=r"--episode=5: the dataset has episodes 0\.\.1"):
+        annotate(AnnotateConfig(dataset=DatasetRef(repo_id="test/annotate", root=hold_root), episode=5))
 
 
 # --- the JSON API -------------------------------------------------------------------------------------

@@ -3,16 +3,21 @@ import pytest
 from lerobot.datasets.aggregate import aggregate_datasets
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from lerobot_juicer.datagen.annotation import BOTTLENECK, load_dataset, read_bottlenecks, write_bottlenecks
-from lerobot_juicer.datagen.augment import AugmentConfig, Perturbation, PerturbationConfig, run
-from lerobot_juicer.datagen.writer import env_from_dataset
+from lerobot_juicer.datagen.annotation.flags import (
+    BOTTLENECK,
+    load_dataset,
+    read_bottlenecks,
+    write_bottlenecks,
+)
+from lerobot_juicer.datagen.augmentation.augment import AugmentConfig, Perturbation, PerturbationConfig, run
+from lerobot_juicer.datagen.dataset.config import DatasetConfig, DatasetRef
+from lerobot_juicer.datagen.dataset.env_sidecar import env_from_dataset
 
 
 def _augment(source, out, n=3, seed=0, override=None, **pert):
     cfg = AugmentConfig(
-        source=str(source),
-        num_episodes=n,
-        root=out,
+        input=DatasetRef(root=source),
+        dataset=DatasetConfig(repo_id="local/juicer_augmented", root=out, num_episodes=n),
         seed=seed,
         max_attempts=1,
         keep_failures=False,
@@ -111,23 +116,25 @@ def test_errors_for_real_robot_data_and_missing_annotations(peg_demos, tmp_path)
 
 
 def test_end_effector_datasets_are_augmented_in_their_own_action_space(tmp_path):
-    from lerobot_juicer.datagen.annotation import propose_bottlenecks
-    from lerobot_juicer.datagen.demos import env_kwargs_for_generation
-    from lerobot_juicer.datagen.quickstart import PegWaypointFactory
-    from lerobot_juicer.datagen.runner import GenerationConfig, generate
-    from lerobot_juicer.datagen.sources import ExpertSource
+    from lerobot_juicer.datagen.annotation.flags import propose_bottlenecks
+    from lerobot_juicer.datagen.dataset.config import GenerationConfig
+    from lerobot_juicer.datagen.dataset.generate import generate
+    from lerobot_juicer.datagen.experts.peg_waypoints import PegWaypointFactory
+    from lerobot_juicer.datagen.recording.producers import ExpertProducer
     from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
 
     env_cfg = JuicerAssemblyEnvConfig(task="peg_in_hole", action_space="ee", obs_type="state")
     root = tmp_path / "ee_demos"
-    gen = GenerationConfig(num_episodes=1, repo_id="local/ee_demos", root=root, max_attempts=1)
+    gen = GenerationConfig(
+        dataset=DatasetConfig(repo_id="local/ee_demos", root=root, num_episodes=1), max_attempts=1
+    )
     generate(
         gen,
-        env_kwargs_for_generation(env_cfg),
+        env_cfg.generation_kwargs(),
         env_cfg.dataset_features(),
         30,
         "so100_follower",
-        ExpertSource(PegWaypointFactory(), record_action_space="ee"),
+        ExpertProducer(PegWaypointFactory(), record_action_space="ee"),
         generator="test",
     )
     dataset = load_dataset("local/ee_demos", root)

@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from lerobot_juicer.datagen.episode import PlanningFailed
-from lerobot_juicer.datagen.experts import EXPERTS, make_expert
-from lerobot_juicer.datagen.primitives.poses import pose_distance
-from lerobot_juicer.datagen.recorder import record_episode
+from lerobot_juicer.datagen.experts.pick_and_insert import EXPERTS, make_expert
+from lerobot_juicer.datagen.recording.episode import PlanningFailed
+from lerobot_juicer.datagen.recording.recorder import record_episode
 from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
 from lerobot_juicer.envs.robot_catalog import ROBOTS
+from lerobot_juicer.transforms import pose_distance
 
 
 def _run(task: str, robot: str, seed: int, **kw):
@@ -73,7 +73,7 @@ def test_insertion_stops_to_re_aim_at_each_height_and_still_succeeds():
     """A part that keeps turning in the jaws on the way down is re-aimed just above its parent."""
     from dataclasses import replace
 
-    from lerobot_juicer.datagen.experts import TASK_CONFIGS, PickAndInsertExpert
+    from lerobot_juicer.datagen.experts.pick_and_insert import TASK_CONFIGS, PickAndInsertExpert
 
     calls = []
 

@@ -7,9 +7,10 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.processor import PolicyProcessorPipeline
 from lerobot.processor.converters import policy_action_to_transition, transition_to_policy_action
 
-from lerobot_juicer.datagen.harvest import HarvestConfig, HarvestSource, PolicyRef, load_policy
-from lerobot_juicer.datagen.quickstart import PegWaypointExpert
-from lerobot_juicer.datagen.runner import generate
+from lerobot_juicer.datagen.dataset.config import DatasetConfig
+from lerobot_juicer.datagen.dataset.generate import generate
+from lerobot_juicer.datagen.experts.peg_waypoints import PegWaypointExpert
+from lerobot_juicer.datagen.harvest.harvest import HarvestConfig, HarvestSource, PolicyRef, load_policy
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
 
 
@@ -46,12 +47,15 @@ def test_harvest_keeps_only_successes_and_records_sim_state(tmp_path):
         steps=[], to_transition=policy_action_to_transition, to_output=transition_to_policy_action
     )
     source._loaded = (ScriptedVectorPolicy(vec), identity, actions_as_is, vec, identity, identity)
-    gen = HarvestConfig(num_episodes=2, root=tmp_path / "rollouts", env=env_cfg, batch_size=2)
-    from lerobot_juicer.datagen.demos import env_kwargs_for_generation
+    gen = HarvestConfig(
+        dataset=DatasetConfig(repo_id="local/juicer_rollouts", root=tmp_path / "rollouts", num_episodes=2),
+        env=env_cfg,
+        batch_size=2,
+    )
 
     report = generate(
         gen,
-        env_kwargs_for_generation(env_cfg),
+        env_cfg.generation_kwargs(),
         env_cfg.dataset_features(),
         30,
         "so100_follower",
@@ -62,7 +66,7 @@ def test_harvest_keeps_only_successes_and_records_sim_state(tmp_path):
     ds = LeRobotDataset("local/juicer_rollouts", root=tmp_path / "rollouts")
     assert ds.num_episodes == 1 and ds[0]["source"] == "rollout"
     # The stored sim_state of a frame reproduces its stored joint observation.
-    from lerobot_juicer.datagen.writer import env_from_dataset
+    from lerobot_juicer.datagen.dataset.env_sidecar import env_from_dataset
 
     env = env_from_dataset(tmp_path / "rollouts", obs_type="state")
     env.reset(seed=0)

@@ -1,27 +1,29 @@
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from lerobot_juicer.datagen.hub import push_dataset
-from lerobot_juicer.datagen.runner import GenerationConfig, generate
-from lerobot_juicer.datagen.sources import ExpertSource, HoldPoseFactory
+from lerobot_juicer.datagen.dataset.config import DatasetConfig, GenerationConfig
+from lerobot_juicer.datagen.dataset.generate import generate
+from lerobot_juicer.datagen.dataset.hub import push_dataset
+from lerobot_juicer.datagen.recording.producers import ExpertProducer
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
+from lerobot_juicer.testing.doubles import HoldPoseFactory
 
 
 @pytest.fixture(scope="module")
 def dataset_root(tmp_path_factory):
     root = tmp_path_factory.mktemp("hub") / "ds"
     env_cfg = JuicerAssemblyEnvConfig(observation_height=32, observation_width=32)
-    kwargs = {k: v for k, v in env_cfg.gym_kwargs.items() if k != "max_episode_steps"} | {
-        "task": env_cfg.task
-    }
-    gen = GenerationConfig(num_episodes=1, repo_id="me/demos", root=root, keep_failures=True)
+    kwargs = env_cfg.sim_kwargs()
+    gen = GenerationConfig(
+        dataset=DatasetConfig(repo_id="me/demos", root=root, num_episodes=1), keep_failures=True
+    )
     generate(
         gen,
         kwargs,
         env_cfg.dataset_features(),
         30,
         "so100_follower",
-        ExpertSource(HoldPoseFactory(4)),
+        ExpertProducer(HoldPoseFactory(4)),
         generator="test",
     )
     return root

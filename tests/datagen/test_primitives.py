@@ -6,34 +6,39 @@ import mujoco
 import numpy as np
 import pytest
 
-from lerobot_juicer.datagen.episode import PlanningFailed
-from lerobot_juicer.datagen.primitives.collision import FINGERS, CollisionChecker, CollisionQuery, HeldPart
-from lerobot_juicer.datagen.primitives.geometry import RayCaster, part_mesh
-from lerobot_juicer.datagen.primitives.grasp import GraspConfig, grasp_candidates, spun_into_arm_plane
-from lerobot_juicer.datagen.primitives.motions import (
+from lerobot_juicer.datagen.experts.primitives.collision import (
+    FINGERS,
+    CollisionChecker,
+    CollisionQuery,
+    HeldPart,
+)
+from lerobot_juicer.datagen.experts.primitives.geometry import RayCaster, part_mesh
+from lerobot_juicer.datagen.experts.primitives.grasp import GraspConfig, grasp_candidates, spun_into_arm_plane
+from lerobot_juicer.datagen.experts.primitives.motions import (
     ArmIK,
     CartesianConfig,
     JointMotion,
     cartesian_segment,
     joint_motion_poses,
 )
-from lerobot_juicer.datagen.primitives.placement import (
+from lerobot_juicer.datagen.experts.primitives.placement import (
     PlacementConfig,
     goal_part_poses,
     insertion_axis,
     placement_poses,
 )
-from lerobot_juicer.datagen.primitives.planner import (
+from lerobot_juicer.datagen.experts.primitives.planner import (
     JointPlanner,
     PlannerConfig,
     TimingConfig,
     densify,
     time_parametrize,
 )
-from lerobot_juicer.datagen.primitives.poses import make_pose, pose_from_quat, rotation_about
+from lerobot_juicer.datagen.recording.episode import PlanningFailed
 from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
 from lerobot_juicer.envs.tasks.base import Assembly, Symmetry, rotation_cosine
 from lerobot_juicer.envs.tasks.peg_in_hole import PEG_HALF
+from lerobot_juicer.transforms import make_pose, pose_from_quat, rotation_about
 
 
 @pytest.fixture(scope="module")

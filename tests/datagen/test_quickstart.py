@@ -1,6 +1,6 @@
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from lerobot_juicer.datagen.quickstart import QuickstartConfig, run
+from lerobot_juicer.scripts.juicer_quickstart import QuickstartConfig, run
 
 
 def test_quickstart_writes_a_dataset_stock_lerobot_loads(tmp_path):

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lerobot_juicer.datagen.episode import Source, Undo
-from lerobot_juicer.datagen.recorder import record_episode
+from lerobot_juicer.datagen.recording.episode import Source, Undo
+from lerobot_juicer.datagen.recording.recorder import record_episode
 from lerobot_juicer.datagen.teleop import (
     TELEOP_KINDS,
     GamepadSource,
@@ -20,7 +20,7 @@ from lerobot_juicer.datagen.teleop import (
     make_teleop_expert,
 )
 from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
-from lerobot_juicer.envs.ik import rot6d_to_matrix
+from lerobot_juicer.transforms import rot6d_to_matrix
 
 SEED = 3
 

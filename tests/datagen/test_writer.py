@@ -13,9 +13,11 @@ import numpy as np
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from lerobot_juicer.datagen.runner import GenerationConfig, generate
-from lerobot_juicer.datagen.sources import ExpertSource, HoldPoseFactory
+from lerobot_juicer.datagen.dataset.config import DatasetConfig, GenerationConfig
+from lerobot_juicer.datagen.dataset.generate import generate
+from lerobot_juicer.datagen.recording.producers import ExpertProducer
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
+from lerobot_juicer.testing.doubles import HoldPoseFactory
 
 SIZE = 32
 
@@ -24,9 +26,11 @@ def _setup(tmp_path, **gen_kwargs):
     env_cfg = JuicerAssemblyEnvConfig(
         task="peg_in_hole", robot="so100", observation_height=SIZE, observation_width=SIZE
     )
-    kwargs = {k: v for k, v in env_cfg.gym_kwargs.items() if k != "max_episode_steps"}
-    kwargs["task"] = env_cfg.task
-    gen = GenerationConfig(repo_id="test/demos", root=tmp_path / "ds", keep_failures=True, **gen_kwargs)
+    kwargs = env_cfg.sim_kwargs()
+    dataset = DatasetConfig(
+        repo_id="test/demos", root=tmp_path / "ds", num_episodes=gen_kwargs.pop("num_episodes", 10)
+    )
+    gen = GenerationConfig(dataset=dataset, keep_failures=True, **gen_kwargs)
     return gen, env_cfg, kwargs
 
 
@@ -37,7 +41,7 @@ def _generate(gen, env_cfg, kwargs, steps=8):
         env_cfg.dataset_features(),
         env_cfg.fps,
         "so100_follower",
-        ExpertSource(HoldPoseFactory(steps)),
+        ExpertProducer(HoldPoseFactory(steps)),
         generator="test",
     )
 
@@ -86,20 +90,21 @@ def test_generation_keeps_the_terminal_for_its_own_progress_bar(tmp_path):
             import lerobot_juicer.datagen  # noqa: F401  (first, as in the generator commands)
             import datasets
             from pathlib import Path
-            from lerobot_juicer.datagen.runner import GenerationConfig, generate
-            from lerobot_juicer.datagen.sources import ExpertSource, HoldPoseFactory
+            from lerobot_juicer.datagen.dataset.config import DatasetConfig, GenerationConfig
+            from lerobot_juicer.datagen.dataset.generate import generate
+            from lerobot_juicer.datagen.recording.producers import ExpertProducer
+            from lerobot_juicer.testing.doubles import HoldPoseFactory
             from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
 
-            inner = ExpertSource(HoldPoseFactory(8))
+            inner = ExpertProducer(HoldPoseFactory(8))
 
             def source(env, seed, index):
                 datasets.enable_progress_bars()
                 return inner(env, seed=seed, index=index)
 
             cfg = JuicerAssemblyEnvConfig(task="peg_in_hole", observation_height={SIZE}, observation_width={SIZE})
-            kwargs = {{k: v for k, v in cfg.gym_kwargs.items() if k != "max_episode_steps"}}
-            kwargs["task"] = cfg.task
-            gen = GenerationConfig(num_episodes=2, repo_id="test/demos", root=Path({str(tmp_path / "ds")!r}))
+            kwargs = cfg.sim_kwargs()
+            gen = GenerationConfig(dataset=DatasetConfig(repo_id="test/demos", root=Path({str(tmp_path / "ds")!r}), num_episodes=2))
             if __name__ == "__main__":  # the writer runs in a spawned process, which re-imports this file
                 features = cfg.dataset_features()
                 generate(gen, kwargs, features, cfg.fps, "so100_follower", source, generator="test")
@@ -190,16 +195,18 @@ def test_unwritable_root_fails_before_any_work(tmp_path):
 KILLABLE = textwrap.dedent("""
     import sys
     from pathlib import Path
-    from lerobot_juicer.datagen.runner import GenerationConfig, generate
-    from lerobot_juicer.datagen.sources import ExpertSource, HoldPoseFactory
+    from lerobot_juicer.datagen.dataset.config import DatasetConfig, GenerationConfig
+    from lerobot_juicer.datagen.dataset.generate import generate
+    from lerobot_juicer.datagen.recording.producers import ExpertProducer
+    from lerobot_juicer.testing.doubles import HoldPoseFactory
     from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
     root, resume = Path(sys.argv[1]), sys.argv[2] == "resume"
     env_cfg = JuicerAssemblyEnvConfig(task="peg_in_hole", observation_height=32, observation_width=32)
-    kwargs = {k: v for k, v in env_cfg.gym_kwargs.items() if k != "max_episode_steps"} | {"task": "peg_in_hole"}
-    gen = GenerationConfig(num_episodes=4, repo_id="test/killed", root=root, resume=resume, keep_failures=True)
+    kwargs = env_cfg.sim_kwargs()
+    gen = GenerationConfig(dataset=DatasetConfig(repo_id="test/killed", root=root, num_episodes=4), resume=resume, keep_failures=True)
     if __name__ == "__main__":
         generate(gen, kwargs, env_cfg.dataset_features(), 30, "so100_follower",
-                 ExpertSource(HoldPoseFactory(steps=10, sleep_s=0 if resume else 0.15)), generator="test")
+                 ExpertProducer(HoldPoseFactory(steps=10, sleep_s=0 if resume else 0.15)), generator="test")
 """)
 
 
@@ -229,8 +236,8 @@ def test_sigkill_then_resume_keeps_every_completed_episode(tmp_path):
 ORPHAN = textwrap.dedent("""
     import sys, time
     from pathlib import Path
-    from lerobot_juicer.datagen.part_writer import PartWriter
-    from lerobot_juicer.datagen.writer import DatasetSpec, WorkDir
+    from lerobot_juicer.datagen.dataset.parts import PartWriter
+    from lerobot_juicer.datagen.dataset.writer import DatasetSpec, WorkDir
     import multiprocessing as mp
     if __name__ == "__main__":
         work = WorkDir(Path(sys.argv[1]))

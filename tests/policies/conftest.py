@@ -18,7 +18,7 @@ from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.utils.constants import ACTION, OBS_STATE
 
 from lerobot_juicer.policies.juicer_dp.configuration_juicer_dp import JuicerDPConfig
-from lerobot_juicer.policies.juicer_dp.random_clip import character_vocab, save_random_clip
+from lerobot_juicer.testing.random_clip import character_vocab, save_random_clip
 
 SO100_JOINTS = [
     "shoulder_pan.pos",

@@ -15,13 +15,11 @@ from lerobot_juicer.datagen.teleop.commands import (
     GripperCommand,
     KeySource,
     TeleopCommand,
+    TeleopDevice,
     TeleopEvent,
-    TeleopSource,
     describe_keymap,
 )
-from lerobot_juicer.datagen.teleop.expert import TeleopExpert, TeleopSettings
-from lerobot_juicer.datagen.teleop.registry import TELEOP_KINDS, TELEOP_SOURCES, make_teleop_expert
-from lerobot_juicer.datagen.teleop.sources import (
+from lerobot_juicer.datagen.teleop.devices import (
     GamepadSource,
     LeaderArmSource,
     LiveKeyboard,
@@ -29,12 +27,14 @@ from lerobot_juicer.datagen.teleop.sources import (
     TeleopClosedError,
     TeleopUnavailableError,
 )
+from lerobot_juicer.datagen.teleop.expert import TeleopExpert, TeleopSettings
+from lerobot_juicer.datagen.teleop.registry import TELEOP_DEVICES, TELEOP_KINDS, make_teleop_expert
 
 __all__ = [
     "DEFAULT_KEYMAP",
     "MOTION_AXES",
     "TELEOP_KINDS",
-    "TELEOP_SOURCES",
+    "TELEOP_DEVICES",
     "GamepadSource",
     "GripperCommand",
     "KeySource",
@@ -46,7 +46,7 @@ __all__ = [
     "TeleopEvent",
     "TeleopExpert",
     "TeleopSettings",
-    "TeleopSource",
+    "TeleopDevice",
     "TeleopUnavailableError",
     "describe_keymap",
     "make_teleop_expert",

@@ -111,7 +111,7 @@ def key_name(key: object) -> str | None:
     return "space" if name == " " else name.lower()
 
 
-class TeleopSource:
+class TeleopDevice:
     """An input device as the expert sees it: one `poll` per control step, plus lifecycle hooks.
 
     The hooks default to doing nothing so that simple sources (scripts, fakes) only write `poll`.
@@ -133,7 +133,7 @@ class TeleopSource:
         raise NotImplementedError
 
 
-class KeySource(TeleopSource):
+class KeySource(TeleopDevice):
     """Turns the set of keys held at each step into a `TeleopCommand` through a key map.
 
     Motion keys act while held; press controls fire on the step a key goes down, so holding `u` undoes

@@ -19,10 +19,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from lerobot_juicer.datagen.episode import Undo
-from lerobot_juicer.datagen.teleop.commands import GripperCommand, TeleopCommand, TeleopEvent, TeleopSource
-from lerobot_juicer.datagen.teleop.sources import joint_target
-from lerobot_juicer.envs.ik import rot6d_to_matrix
+from lerobot_juicer.datagen.recording.episode import Undo
+from lerobot_juicer.datagen.teleop.commands import GripperCommand, TeleopCommand, TeleopDevice, TeleopEvent
+from lerobot_juicer.datagen.teleop.devices import joint_target
+from lerobot_juicer.transforms import rot6d_to_matrix, rotation_angle, rotation_from_vector
 
 if TYPE_CHECKING:
     from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
@@ -68,28 +68,14 @@ _GRIPPER_RULES: dict[GripperCommand, Callable[[float, TeleopSettings], float]] =
 }
 
 
-def _rotation_from_vector(omega: np.ndarray) -> np.ndarray:
-    """Rotation matrix of a rotation vector (Rodrigues), for small per-step tool-frame rotations."""
-    angle = float(np.linalg.norm(omega))
-    if angle < 1e-12:
-        return np.eye(3)
-    k = omega / angle
-    skew = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + np.sin(angle) * skew + (1.0 - np.cos(angle)) * skew @ skew
-
-
-def _angle_between(a: np.ndarray, b: np.ndarray) -> float:
-    return float(np.arccos(np.clip((np.trace(a.T @ b) - 1.0) / 2.0, -1.0, 1.0)))
-
-
 class TeleopExpert:
-    """An `Expert` driven by a `TeleopSource`; returns `Undo` on undo and None on done or discard.
+    """An `Expert` driven by a `TeleopDevice`; returns `Undo` on undo and None on done or discard.
 
     After an episode ends, `discarded` says whether the operator threw it away: the caller should not
     write such an episode. Call `close()` (or use it as a context manager) to release the device.
     """
 
-    def __init__(self, source: TeleopSource, settings: TeleopSettings | None = None):
+    def __init__(self, source: TeleopDevice, settings: TeleopSettings | None = None):
         self.source = source
         self.settings = settings or TeleopSettings()
         self.discarded = False
@@ -161,7 +147,7 @@ class TeleopExpert:
         """Integrate a Cartesian command onto the target and solve IK for it."""
         s, t, env = self.settings, self._target, self._env
         position = self._clamp(t.position + command.motion[:3] * s.translation_step)
-        rotation = t.rotation @ _rotation_from_vector(command.motion[3:] * s.rotation_step)
+        rotation = t.rotation @ rotation_from_vector(command.motion[3:] * s.rotation_step)
         gripper = _GRIPPER_RULES[command.gripper](t.gripper, s)
         ik = env.ik
         seed = env.robot.to_sim(env.joint_positions())
@@ -169,7 +155,7 @@ class TeleopExpert:
         reached_position, reached_rotation = ik.forward(q)
         if np.linalg.norm(reached_position - position) > s.position_windup:
             position = reached_position
-        if _angle_between(reached_rotation, rotation) > s.rotation_windup:
+        if rotation_angle(reached_rotation, rotation) > s.rotation_windup:
             rotation = reached_rotation
         joints = env.robot.to_real(q)
         joints[-1] = gripper

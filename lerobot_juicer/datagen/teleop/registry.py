@@ -7,25 +7,25 @@ from dataclasses import fields
 from functools import partial
 from typing import Any
 
-from lerobot_juicer.datagen.teleop.commands import TeleopSource
-from lerobot_juicer.datagen.teleop.expert import TeleopExpert, TeleopSettings
-from lerobot_juicer.datagen.teleop.sources import (
+from lerobot_juicer.datagen.teleop.commands import TeleopDevice
+from lerobot_juicer.datagen.teleop.devices import (
     LEROBOT_LEADERS,
     GamepadSource,
     LeaderArmSource,
     LiveKeyboard,
     ScriptedKeys,
 )
+from lerobot_juicer.datagen.teleop.expert import TeleopExpert, TeleopSettings
 
 # kind → factory of its source; the factory's keyword arguments are that kind's options.
-TELEOP_SOURCES: dict[str, Callable[..., TeleopSource]] = {
+TELEOP_DEVICES: dict[str, Callable[..., TeleopDevice]] = {
     "keyboard": LiveKeyboard,  # keymap=
     "scripted": ScriptedKeys,  # steps=[...], keymap=
     "gamepad": GamepadSource,  # hidapi_fallback=
     # port=, keys="keyboard" | KeySource | None, teleop= (a ready device), LeRobot config fields (id=…)
     **{kind: partial(LeaderArmSource.from_lerobot, kind) for kind in LEROBOT_LEADERS},
 }
-TELEOP_KINDS: tuple[str, ...] = tuple(TELEOP_SOURCES)
+TELEOP_KINDS: tuple[str, ...] = tuple(TELEOP_DEVICES)
 
 _SETTINGS = frozenset(f.name for f in fields(TeleopSettings))
 
@@ -37,7 +37,7 @@ def make_teleop_expert(kind: str, **options: Any) -> TeleopExpert:
     expert; the rest go to the kind's source, so a misspelt option fails there with a TypeError.
     """
     try:
-        factory = TELEOP_SOURCES[kind]
+        factory = TELEOP_DEVICES[kind]
     except KeyError:
         raise ValueError(f"unknown teleop kind {kind!r}; choose one of: {', '.join(TELEOP_KINDS)}") from None
     settings = TeleopSettings(**{k: v for k, v in options.items() if k in _SETTINGS})

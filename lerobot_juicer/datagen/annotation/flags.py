@@ -1,0 +1,154 @@
+"""Bottleneck annotations: per-frame flags stored in the dataset itself as the `bottleneck` feature.
+
+The flags are written through LeRobot's own dataset editing (`modify_features`), so an annotated
+dataset is still a standard LeRobotDataset that loads, merges and pushes like any other; editing
+writes a new copy and swaps it in, so an interrupted save never leaves a half-edited dataset.
+Automatic proposals come from the recorded simulation: the frames just before the gripper closes on a
+part and the frame an insertion begins (the held part over its socket), with per-task settings.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+logger = logging.getLogger(__name__)
+
+BOTTLENECK = "bottleneck"
+BOTTLENECK_INFO = {"dtype": "int64", "shape": (1,), "names": None}
+
+
+def load_dataset(repo_id: str, root: Path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    return LeRobotDataset(repo_id, root=root)
+
+
+def _frame_table(dataset):
+    """(episode_index, frame_index) of every frame, in dataset order, without decoding videos."""
+    table = dataset.hf_dataset.select_columns(["episode_index", "frame_index"]).with_format("numpy")[:]
+    return np.asarray(table["episode_index"]), np.asarray(table["frame_index"])
+
+
+def read_bottlenecks(dataset) -> dict[int, list[int]]:
+    """Episode index → sorted bottleneck frame indices (empty dict if the dataset has no flags yet)."""
+    if BOTTLENECK not in dataset.features:
+        return {}
+    episodes, frames = _frame_table(dataset)
+    flags = np.asarray(dataset.hf_dataset.select_columns([BOTTLENECK]).with_format("numpy")[:][BOTTLENECK])
+    flags = flags.reshape(len(episodes), -1)[:, 0]
+    out: dict[int, list[int]] = {}
+    for ep, fr, flag in zip(episodes, frames, flags, strict=True):
+        if flag:
+            out.setdefault(int(ep), []).append(int(fr))
+    return {ep: sorted(v) for ep, v in out.items()}
+
+
+def write_bottlenecks(dataset, marks: dict[int, list[int]]):
+    """Replace the dataset's bottleneck flags with `marks` (episode → frame indices); returns it reloaded."""
+    from lerobot.datasets.dataset_tools import modify_features
+
+    episodes, frames = _frame_table(dataset)
+    lengths = {int(e): int(n) for e, n in zip(*np.unique(episodes, return_counts=True), strict=True)}
+    for ep, marked in marks.items():
+        if ep not in lengths:
+            raise ValueError(f"episode {ep} is not in the dataset (it has episodes 0..{len(lengths) - 1})")
+        bad = [f for f in marked if not 0 <= f < lengths[ep]]
+        if bad:
+            raise ValueError(f"episode {ep} has frames 0..{lengths[ep] - 1}; cannot mark {bad}")
+    wanted = {(int(ep), int(f)) for ep, fs in marks.items() for f in fs}
+    flags = np.array([[(int(e), int(f)) in wanted] for e, f in zip(episodes, frames, strict=True)], np.int64)
+    root, repo_id = Path(dataset.root), dataset.repo_id
+    staging = root.with_name(root.name + ".annotating")
+    stripped = root.with_name(root.name + ".unflagged")
+    backup = root.with_name(root.name + ".before-annotation")
+    for path in (staging, stripped, backup):
+        if path.exists():
+            shutil.rmtree(path)
+    if BOTTLENECK in dataset.features:  # LeRobot refuses to add a feature that exists: drop it first
+        dataset = modify_features(dataset, remove_features=[BOTTLENECK], output_dir=stripped, repo_id=repo_id)
+    modify_features(
+        dataset,
+        add_features={BOTTLENECK: (flags, dict(BOTTLENECK_INFO))},
+        output_dir=staging,
+        repo_id=repo_id,
+    )
+    from lerobot_juicer.datagen.dataset.env_sidecar import copy_env_config
+
+    copy_env_config(root, staging)
+    root.rename(backup)
+    staging.rename(root)
+    shutil.rmtree(backup)
+    if stripped.exists():
+        shutil.rmtree(stripped)
+    return load_dataset(repo_id, root)
+
+
+@dataclass(frozen=True)
+class AutoAnnotationConfig:
+    """How bottlenecks are found in a recorded episode (per task; defaults suit the assembly tasks)."""
+
+    # Drop of the gripper command (0–100 units per frame) that marks closing, and how many frames before
+    # the close starts the bottleneck is placed: the precise pre-grasp pose, jaws still open.
+    close_drop: float = 0.5
+    frames_before_close: int = 2
+    # The held part's horizontal distance to its assembled position (m) under which an insertion begins.
+    insertion_radius: float = 0.006
+    # Height above the assembled position (m) under which the insertion counts as begun.
+    insertion_height: float = 0.03
+
+
+AUTO_ANNOTATION: dict[str, AutoAnnotationConfig] = {
+    "peg_in_hole": AutoAnnotationConfig(),
+    "one_leg": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04),
+}
+
+
+def propose_episode_bottlenecks(
+    env, states: np.ndarray, gripper: np.ndarray, cfg: AutoAnnotationConfig
+) -> list[int]:
+    """Bottleneck frames of one episode from its stored simulation states and gripper commands."""
+    from lerobot_juicer.envs.tasks.base import relative_pose
+
+    marks: list[int] = []
+    closing = np.concatenate([[False], np.diff(gripper) < -cfg.close_drop])
+    starts = np.flatnonzero(closing[1:] & ~closing[:-1]) + 1
+    marks += [max(0, int(s) - cfg.frames_before_close) for s in starts]
+    for assembly in env.task_impl.assemblies:
+        target = np.asarray(assembly.rel_pos)
+        for i, state in enumerate(states):
+            env.set_state(state)
+            rel, _ = relative_pose(env.model, env.data, assembly.child, assembly.parent)
+            d_xy = np.linalg.norm(rel[:2] - target[:2])
+            if d_xy < cfg.insertion_radius and 0.0 <= rel[2] - target[2] < cfg.insertion_height:
+                marks.append(i)
+                break
+    return sorted(set(marks))
+
+
+def propose_bottlenecks(dataset, env, cfg: AutoAnnotationConfig | None = None) -> dict[int, list[int]]:
+    """Automatic proposals for every episode of a simulation-recorded dataset."""
+    require_sim_state(dataset)
+    cfg = cfg or AUTO_ANNOTATION.get(env.task, AutoAnnotationConfig())
+    table = dataset.hf_dataset.select_columns(["episode_index", "sim_state", "action"]).with_format("numpy")[
+        :
+    ]
+    episodes = np.asarray(table["episode_index"])
+    states, actions = np.asarray(table["sim_state"]), np.asarray(table["action"])
+    out = {}
+    for ep in np.unique(episodes):
+        rows = episodes == ep
+        out[int(ep)] = propose_episode_bottlenecks(env, states[rows], actions[rows, -1], cfg)
+    return out
+
+
+def require_sim_state(dataset) -> None:
+    if "sim_state" not in dataset.features:
+        raise ValueError(
+            f"dataset {dataset.repo_id} at {dataset.root} has no `sim_state` column: bottleneck proposals and "
+            "augmentation need simulation-recorded data (juicer-demos, juicer-harvest), not real-robot recordings"
+        )

@@ -1,0 +1,2 @@
+"""JUICER's backward trajectory augmentation: perturb at a bottleneck, reverse into a correction, keep
+what rejoins the demonstration."""

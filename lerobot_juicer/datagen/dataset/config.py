@@ -1,0 +1,129 @@
+"""What every generator is told (`GenerationConfig`) and what it reports back (`GenerationReport`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from lerobot.configs.video import RGBEncoderConfig, rgb_encoder_defaults
+
+SEED_STRIDE = 100_003  # retry seeds: far apart, so retries never collide with other episodes' seeds
+
+
+def dataset_root(repo_id: str, root: Path | str | None) -> Path:
+    """A dataset's local folder: `root` when given, else LeRobot's cache folder for `repo_id`."""
+    if root is not None:
+        return Path(root)
+    from lerobot.utils.constants import HF_LEROBOT_HOME
+
+    return Path(HF_LEROBOT_HOME) / repo_id
+
+
+def _positive(flag: str, value: int) -> None:
+    if value <= 0:
+        raise ValueError(f"--{flag} must be a positive integer, got {value}")
+
+
+@dataclass
+class DatasetConfig:
+    """The dataset a generator writes (`--dataset.*`, as in `lerobot-record`)."""
+
+    # Dataset repo id (`user/name`): the Hub target and, by default, the local folder name.
+    repo_id: str = "local/juicer_demos"
+    # Local dataset folder; defaults to $HF_LEROBOT_HOME/<repo_id>.
+    root: Path | None = None
+    num_episodes: int = 10
+    push_to_hub: bool = False
+    private: bool = False
+    # Camera video encoding (LeRobot's `RGBEncoderConfig`): AV1 by default, the Hub's format;
+    # `--dataset.rgb_encoder.vcodec=h264 --dataset.rgb_encoder.preset=veryfast` encodes faster, larger files.
+    rgb_encoder: RGBEncoderConfig = field(default_factory=rgb_encoder_defaults)
+
+    def __post_init__(self):
+        _positive("dataset.num_episodes", self.num_episodes)
+
+    def local_root(self) -> Path:
+        return dataset_root(self.repo_id, self.root)
+
+
+@dataclass
+class DatasetRef:
+    """An existing dataset: a Hub repo id plus an optional local folder, as LeRobot's scripts name one."""
+
+    # Repo id (`user/name`). Without a local root it is looked up in $HF_LEROBOT_HOME, then on the Hub.
+    repo_id: str = ""
+    # Local dataset folder (a LeRobotDataset v3 with meta/info.json).
+    root: Path | None = None
+
+    def local_root(self) -> Path:
+        return dataset_root(self.repo_id, self.root)
+
+    def resolve(self, flag: str) -> tuple[Path, str]:
+        """(local folder, repo id) of the dataset, downloading it from the Hub when it is not local.
+
+        `flag` is how the user named it (`input`, `dataset`), for the error messages.
+        """
+        if not self.repo_id and self.root is None:
+            raise ValueError(
+                f"--{flag}.repo_id is required (a Hub repo id), with --{flag}.root for a local folder"
+            )
+        root = self.local_root()
+        repo_id = self.repo_id or f"local/{root.name}"
+        if (root / "meta" / "info.json").is_file():
+            return root, repo_id
+        if self.root is not None:
+            raise ValueError(
+                f"no LeRobot dataset at --{flag}.root={root} (meta/info.json is missing): pass a dataset "
+                "folder, or record one first (juicer-demos --dataset.root=…)"
+            )
+        try:
+            from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+            return Path(LeRobotDataset(self.repo_id).root), self.repo_id
+        except Exception as e:
+            raise ValueError(
+                f"could not load --{flag}.repo_id={self.repo_id} from the Hub ({type(e).__name__}: {e}); "
+                f"offline, pass its local folder with --{flag}.root=…"
+            ) from e
+
+
+@dataclass
+class GenerationConfig:
+    """Flags every generator shares: `--dataset.*` and how the episodes are made."""
+
+    dataset: DatasetConfig = field(default_factory=DatasetConfig)
+    num_workers: int = 1
+    seed: int = 0
+    # Continue an interrupted run: completed episodes are kept, the one in flight is redone.
+    resume: bool = False
+    # Replace an existing dataset folder.
+    overwrite: bool = False
+    # Attempts per episode (each with a fresh seed) before it is counted as failed.
+    max_attempts: int = 3
+    # Keep unsuccessful episodes too (they carry `success=false` in the card's counts).
+    keep_failures: bool = False
+
+    def __post_init__(self):
+        _positive("num_workers", self.num_workers)
+        _positive("max_attempts", self.max_attempts)
+
+
+@dataclass
+class GenerationReport:
+    root: Path
+    episodes_written: int
+    episodes_failed: int
+    attempts: int
+    successes: int
+    frames: int
+    seconds: float
+    pushed: bool | None = None
+    failure_reasons: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def success_rate(self) -> float:
+        return self.successes / max(self.attempts, 1)
+
+    @property
+    def frames_per_s(self) -> float:
+        return self.frames / max(self.seconds, 1e-9)

@@ -1,0 +1,299 @@
+"""One runner for every generator: seeding, retries, worker processes, progress, resumption, the
+merge into one LeRobotDataset, the dataset card and the Hub push.
+
+A generator only supplies an `EpisodeProducer` — a picklable callable `(env, seed) -> Episode` — and
+its name; `juicer-demos`, `juicer-augment` and `juicer-harvest` differ in nothing else.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing as mp
+import os
+import queue as queue_lib
+import shutil
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from lerobot_juicer.datagen.dataset.card import write_card
+from lerobot_juicer.datagen.dataset.config import SEED_STRIDE, GenerationConfig, GenerationReport
+from lerobot_juicer.datagen.dataset.env_sidecar import write_env_config
+from lerobot_juicer.datagen.dataset.hub import push_dataset
+from lerobot_juicer.datagen.dataset.parts import PartWriter, die_with_parent
+from lerobot_juicer.datagen.dataset.writer import (
+    DatasetSpec,
+    WorkDir,
+    merge,
+    provenance_features,
+)
+from lerobot_juicer.datagen.recording.episode import EpisodeProducer, PlanningFailed
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class _WorkerJob:
+    worker_id: int
+    indices: list[int]
+    env_kwargs: dict
+    source: Any
+    spec: DatasetSpec
+    work_root: Path
+    base_seed: int
+    max_attempts: int
+    keep_failures: bool
+
+
+def _run_worker(job: _WorkerJob, events) -> None:
+    """Generate the job's episodes; report each one through the `events` queue."""
+    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+
+    work = WorkDir(job.work_root)
+    writer = PartWriter(job.spec, work, events)  # first: its start-up overlaps the env's and episode 1's
+    env = None
+    try:
+        env = JuicerAssemblyEnv(**job.env_kwargs)
+        _generate_episodes(job, env, work, writer, events)
+        writer.close()
+    finally:
+        writer.terminate()  # after an error: the part in flight is discarded, completed ones are kept
+        if env is not None:
+            env.close()
+    events.put(("worker_done", job.worker_id, {}))
+
+
+def _worker_process(job: _WorkerJob, events, parent_pid: int) -> None:
+    die_with_parent(parent_pid)
+    _run_worker(job, events)
+
+
+def _generate_episodes(job: _WorkerJob, env, work: WorkDir, writer: PartWriter, events) -> None:
+    for index in job.indices:
+        attempts, reasons = 0, []
+        for attempt in range(job.max_attempts):
+            seed = job.base_seed + index + attempt * SEED_STRIDE
+            attempts += 1
+            start = time.perf_counter()
+            try:
+                episode = job.source(env, seed=seed, index=index)
+            except PlanningFailed as e:
+                reasons.append(f"planning failed: {e}")
+                continue
+            elapsed = time.perf_counter() - start
+            if not episode.success:
+                reasons.append(episode.metadata.get("failure_reason", "not successful"))
+            if episode.success or job.keep_failures:
+                meta = {
+                    "seed": seed,
+                    "success": episode.success,
+                    "attempts": attempts,
+                    "frames": len(episode),
+                    "seconds": elapsed,
+                    "source": str(episode.source),
+                    "worker": job.worker_id,
+                    "reasons": reasons,
+                    **{k: v for k, v in episode.metadata.items() if _jsonable(v)},
+                }
+                writer.submit(index, episode, meta)
+                break
+        else:
+            meta = {"attempts": attempts, "reasons": reasons, "worker": job.worker_id}
+            (work.path / "failed").mkdir(exist_ok=True)
+            (work.path / "failed" / f"ep-{index:06d}.json").write_text(json.dumps(meta))
+            events.put(("failed", index, meta))
+
+
+def _jsonable(value) -> bool:
+    try:
+        json.dumps(value)
+        return True
+    except TypeError:
+        return False
+
+
+def _consume_events(
+    events, n_workers: int, consume: Callable[[str, dict], None], procs: list, work: WorkDir
+) -> None:
+    """Feed every event to `consume` until each worker has said it is done."""
+    finished = 0
+    while finished < n_workers:
+        try:
+            kind, _, meta = events.get(timeout=5)
+        except queue_lib.Empty:
+            dead = [p for p in procs if not p.is_alive() and p.exitcode not in (0, None)]
+            if dead:
+                raise RuntimeError(
+                    f"worker process exited with code {dead[0].exitcode}; completed episodes "
+                    f"are kept under {work.path}, rerun with --resume=true"
+                ) from None
+            continue
+        finished += kind == "worker_done"
+        consume(kind, meta)
+
+
+def generate(
+    gen: GenerationConfig,
+    env_kwargs: dict,
+    features: dict[str, dict],
+    fps: int,
+    robot_type: str,
+    source: EpisodeProducer,
+    generator: str,
+    card_details: dict[str, Any] | None = None,
+    state_size: int | None = None,
+) -> GenerationReport:
+    """Run `source` for `gen.dataset.num_episodes` episodes; leave one merged dataset at `gen.dataset.local_root()`."""
+    root = gen.dataset.local_root()
+    work = WorkDir(root)
+    work.prepare(resume=gen.resume, overwrite=gen.overwrite)
+    if state_size is None:
+        from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+
+        probe = JuicerAssemblyEnv(**{**env_kwargs, "obs_type": "state"})
+        state_size = probe.state_size
+    spec = DatasetSpec(
+        gen.dataset.repo_id,
+        fps,
+        {**features, **provenance_features(state_size)},
+        robot_type,
+        rgb_encoder=gen.dataset.rgb_encoder,
+    )
+
+    done = work.completed()
+    failed = (
+        {int(p.stem.split("-")[1]) for p in (work.path / "failed").glob("ep-*.json")} if gen.resume else set()
+    )
+    todo = [i for i in range(gen.dataset.num_episodes) if i not in done and i not in failed]
+    if done:
+        logger.info("resuming: %d completed episodes kept, %d to go", len(done), len(todo))
+    n_workers = max(1, min(gen.num_workers, len(todo))) if todo else 0
+    jobs = [
+        _WorkerJob(
+            w,
+            todo[w::n_workers],
+            env_kwargs,
+            source,
+            spec,
+            root,
+            gen.seed,
+            gen.max_attempts,
+            gen.keep_failures,
+        )
+        for w in range(n_workers)
+    ]
+    stats = {
+        "attempts": sum(m["attempts"] for m in done.values()),
+        "successes": sum(m["success"] for m in done.values()),
+        "frames": 0,
+        "failed": len(failed),
+        "reasons": {},
+    }
+    start = time.perf_counter()
+    bar = tqdm(total=len(todo), desc=generator, unit="ep")
+
+    def consume(kind: str, meta: dict) -> None:
+        if kind == "worker_done":
+            return
+        stats["attempts"] += meta["attempts"]
+        stats["successes"] += int(meta.get("success", False))
+        stats["frames"] += meta.get("frames", 0)
+        stats["failed"] += kind == "failed"
+        for r in meta.get("reasons", []):
+            stats["reasons"][r] = stats["reasons"].get(r, 0) + 1
+        bar.update(1)
+        bar.set_postfix(
+            success=f"{stats['successes'] / max(stats['attempts'], 1):.0%}",
+            fps=f"{stats['frames'] / (time.perf_counter() - start):.0f}",
+        )
+
+    ctx = mp.get_context("spawn")  # renderers are made in each worker, never inherited through fork
+    events = ctx.Queue()  # from the workers (failures, done) and their writers (completed episodes)
+    if n_workers == 1:
+        # Recorded here (tracebacks, debuggers and teleop devices stay in the user's process); progress
+        # is consumed beside it as the writer process finalizes each part.
+        consumer = threading.Thread(target=_consume_events, args=(events, 1, consume, [], work), daemon=True)
+        consumer.start()
+        _run_worker(jobs[0], events)
+        consumer.join()
+    elif n_workers > 1:
+        procs = [ctx.Process(target=_worker_process, args=(job, events, os.getpid())) for job in jobs]
+        for p in procs:
+            p.start()
+        try:
+            _consume_events(events, n_workers, consume, procs, work)
+        finally:
+            for p in procs:
+                if p.is_alive() and p.exitcode is None:
+                    p.join(timeout=1)
+                    p.terminate()
+    bar.close()
+    seconds = time.perf_counter() - start
+
+    done = work.completed()
+    report = GenerationReport(
+        root=root,
+        episodes_written=len(done),
+        episodes_failed=stats["failed"],
+        attempts=stats["attempts"],
+        successes=stats["successes"],
+        frames=stats["frames"],
+        seconds=seconds,
+        failure_reasons=stats["reasons"],
+    )
+    if not done:
+        logger.error(
+            "no episode was kept (%d attempts; reasons: %s); nothing written to %s",
+            report.attempts,
+            report.failure_reasons or "none recorded",
+            root,
+        )
+        shutil.rmtree(work.path)
+        return report
+    by_worker: dict[int, list[Path]] = {}
+    for index in sorted(done):
+        by_worker.setdefault(done[index]["worker"], []).append(work.part_dir(index))
+    shards = []
+    for worker, parts in sorted(by_worker.items()):
+        shard = work.shards / f"worker-{worker:02d}"
+        merge(gen.dataset.repo_id, parts, shard)
+        shards.append(shard)
+    if len(shards) == 1:
+        os.replace(shards[0], root)  # one worker: its shard is the dataset (a rename, not a copy)
+    else:
+        merge(gen.dataset.repo_id, shards, root)
+    write_env_config(root, env_kwargs, generator)
+    card = write_card(
+        root,
+        generator=generator,
+        report=report,
+        config={
+            "generation": {k: str(v) if isinstance(v, Path) else v for k, v in asdict(gen).items()},
+            "env": env_kwargs,
+            **(card_details or {}),
+        },
+    )
+    shutil.rmtree(work.path)
+    if gen.dataset.push_to_hub:
+        report.pushed = push_dataset(root, gen.dataset.repo_id, private=gen.dataset.private, card=card)
+    logger.info(
+        "wrote %d episodes (%d frames) to %s; success %.0f%% over %d attempts, %.0f frames/s",
+        report.episodes_written,
+        _count_frames(root),
+        root,
+        100 * report.success_rate,
+        report.attempts,
+        report.frames_per_s,
+    )
+    return report
+
+
+def _count_frames(root: Path) -> int:
+    info = json.loads((root / "meta" / "info.json").read_text())
+    return int(info["total_frames"])

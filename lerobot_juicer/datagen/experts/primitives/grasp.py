@@ -1,0 +1,225 @@
+"""Grasp candidates from a part's surface: approach against a sampled normal, random yaw about the
+approach, an antipodal test along the closing direction, then IK and collision filtering.
+
+Candidates are drawn in the part's frame (so they are reusable while the part moves), shuffled by
+the seeded generator (diverse across seeds, reproducible under one) and checked lazily, because an
+IK solve costs far more than the geometric tests.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from lerobot_juicer.datagen.experts.primitives.collision import FINGERS, CollisionChecker, CollisionQuery
+from lerobot_juicer.datagen.experts.primitives.geometry import RayCaster, sample_surface
+from lerobot_juicer.datagen.experts.primitives.motions import ArmIK, project_reachable
+from lerobot_juicer.envs.robots import GripperKind, RobotSpec
+from lerobot_juicer.transforms import invert, make_pose, perpendicular, rotation_about, rotation_angle
+
+# Gripper commands in real units (0–100): open wide enough for the parts, closed squeezes.
+GRIPPER_OPEN: dict[GripperKind, float] = {GripperKind.JAW: 60.0, GripperKind.PARALLEL: 50.0}
+GRIPPER_CLOSED = 0.0
+
+
+@dataclass(frozen=True)
+class GraspConfig:
+    """How grasp candidates are drawn and what makes one acceptable."""
+
+    n_points: int = 800
+    yaws_per_point: int = 4
+    max_tilt: float = np.deg2rad(35.0)  # approach tilt about the closing axis, away from −normal
+    antipodal_cos: float = np.cos(np.deg2rad(15.0))  # contact normals vs the closing direction
+    depth: tuple[float, float] = (0.25, 0.5)  # contact line depth, fraction of the thickness along approach
+    max_depth: float = 0.02  # m
+    tcp_setback: tuple[float, float] = (0.0, 0.35)  # tcp behind the contact line, × finger length
+    max_width: float = 0.035  # m between the contacts
+    jaw_clearance: float = 5e-4  # m left between the fixed jaw and the part before closing
+    pregrasp_distance: float = 0.05  # m back along the approach
+    max_from_down: float = np.deg2rad(60.0)  # approach vs world −z: hands come from above the table
+    planar_tol: float = np.deg2rad(10.0)  # 5-DoF arms: largest turn into the arm's vertical plane
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """A grasp in the part's frame; `tcp_from_part` is what the hand carries, the inverse is the target."""
+
+    part: str
+    part_from_tcp: np.ndarray
+    width: float  # m between the two contacts
+    setback: float  # m from the tcp to the contact line along the approach
+    contact: np.ndarray  # midpoint between the contacts, part frame
+
+    @property
+    def tcp_from_part(self) -> np.ndarray:
+        return invert(self.part_from_tcp)
+
+    def tcp_target(self, world_from_part: np.ndarray) -> np.ndarray:
+        return world_from_part @ self.part_from_tcp
+
+    def pregrasp(self, world_from_part: np.ndarray, distance: float) -> np.ndarray:
+        """The grasp pose backed off along its approach (tcp z axis)."""
+        target = self.tcp_target(world_from_part)
+        return make_pose(target[:3, 3] - target[:3, 2] * distance, target[:3, :3])
+
+
+def tcp_rotation(approach: np.ndarray, closing: np.ndarray) -> np.ndarray:
+    """The tcp frame: x = closing, y = approach × closing (the jaw normal), z = approach."""
+    return np.column_stack([closing, np.cross(approach, closing), approach])
+
+
+def grasp_candidates(
+    mesh_caster: RayCaster, part: str, robot: RobotSpec, rng: np.random.Generator, cfg: GraspConfig
+) -> list[Grasp]:
+    """Geometrically sound grasps (antipodal, narrow enough), in random order."""
+    samples = sample_surface(mesh_caster.mesh, cfg.n_points, rng)
+    g = robot.gripper
+    reps = cfg.yaws_per_point
+    points = np.repeat(samples.points, reps, axis=0)
+    normals = np.repeat(samples.normals, reps, axis=0)
+    n = len(points)
+    yaw = rng.uniform(0.0, 2 * np.pi, n)
+    tilt = rng.uniform(-cfg.max_tilt, cfg.max_tilt, n)
+    depth_frac = rng.uniform(*cfg.depth, n)
+    setback = rng.uniform(*cfg.tcp_setback, n) * g.finger_length
+    closing = np.empty((n, 3))
+    approach = np.empty((n, 3))
+    for i in range(n):
+        a0 = -normals[i]
+        closing[i] = rotation_about(a0, yaw[i]) @ perpendicular(a0)
+        approach[i] = rotation_about(closing[i], tilt[i]) @ a0
+    # Thickness along the approach from the surface point, then the contact line inside the part.
+    thickness, _ = mesh_caster.first_hits(points + approach * 1e-5, approach)
+    depth = np.minimum(depth_frac * thickness, cfg.max_depth)
+    centre = points + approach * depth[:, None]
+    d_pos, n_pos = mesh_caster.first_hits(centre, closing)
+    d_neg, n_neg = mesh_caster.first_hits(centre, -closing)
+    ok = np.isfinite(thickness) & np.isfinite(d_pos) & np.isfinite(d_neg)
+    ok &= np.einsum("ij,ij->i", n_pos, closing) >= cfg.antipodal_cos
+    ok &= np.einsum("ij,ij->i", n_neg, -closing) >= cfg.antipodal_cos
+    width = d_pos + d_neg
+    ok &= width <= cfg.max_width
+    out = []
+    for i in rng.permutation(np.flatnonzero(ok)):
+        mid = centre[i] + closing[i] * (d_pos[i] - d_neg[i]) / 2
+        tcp = mid - approach[i] * setback[i]
+        if g.kind is GripperKind.JAW:  # the fixed jaw (−closing side) must meet the part's face
+            tcp = tcp - closing[i] * (width[i] / 2 + cfg.jaw_clearance - g.closed_gap / 2)
+        pose = make_pose(tcp, tcp_rotation(approach[i], closing[i]))
+        out.append(Grasp(part, pose, float(width[i]), float(setback[i]), mid))
+    return out
+
+
+def spun_into_arm_plane(candidates: list[Grasp], world_from_part: np.ndarray) -> list[Grasp]:
+    """Grasps of a round part turned about its axis until the approach lies in a 5-DoF arm's plane.
+
+    A 5-DoF arm holds only approaches in the vertical plane through its base and the hand, so nearly
+    every sampled grasp of a lying leg is out of reach. A round part looks the same turned about its
+    own axis (the part's z axis through its origin), so each grasp can be turned to the angle that puts
+    its approach in that plane, the more downward of the two; grasps that no turn brings there are
+    dropped.
+    """
+    if not candidates:
+        return []
+    centre = world_from_part[:3, 3]
+    radial = np.array([centre[0], centre[1], 0.0]) / max(np.hypot(centre[0], centre[1]), 1e-9)
+    u = world_from_part[:3, :3].T @ np.cross([0.0, 0.0, 1.0], radial)  # the plane's normal, part frame
+    a = np.array([g.part_from_tcp[:3, 2] for g in candidates])  # approaches, part frame
+    # u · Rz(psi) a = A cos(psi) + B sin(psi) + C
+    big_a = u[0] * a[:, 0] + u[1] * a[:, 1]
+    big_b = u[1] * a[:, 0] - u[0] * a[:, 1]
+    big_c = u[2] * a[:, 2]
+    amplitude = np.hypot(big_a, big_b)
+    out = []
+    for i in np.flatnonzero(amplitude > np.abs(big_c) + 1e-9):
+        base, half = np.arctan2(big_b[i], big_a[i]), np.arccos(-big_c[i] / amplitude[i])
+        turns = [make_pose(np.zeros(3), rotation_about([0, 0, 1], base + sign * half)) for sign in (1, -1)]
+        turn = max(turns, key=lambda t: -(world_from_part[:3, :3] @ t[:3, :3] @ a[i])[2])
+        g = candidates[i]
+        out.append(replace(g, part_from_tcp=turn @ g.part_from_tcp, contact=turn[:3, :3] @ g.contact))
+    return out
+
+
+def canonical_order(
+    candidates: list[Grasp], world_from_part: np.ndarray, reference: np.ndarray, finger_length: float
+) -> list[Grasp]:
+    """Candidates sorted the way a person would choose: straight down, turned least from `reference`.
+
+    A demonstrator grasps the same part the same way every time; sampled grasps differ in tilt, yaw and
+    depth from one episode to the next, and a policy learning from ten demonstrations pays for every such
+    mode. The cost is the rotation (rad) from the top-down pose nearest to `reference` (the hand's
+    current tcp rotation), plus the setback from the finger's middle, plus 1 per 2 mm that the contact
+    lies from the candidates' mean contact, so the hand also meets the part at the same place.
+    """
+    if not candidates:
+        return []
+    centre = np.mean([g.contact for g in candidates], axis=0)
+    ref_x = reference[:, 0] - reference[2, 0] * np.array([0.0, 0.0, 1.0])
+    ref_x = ref_x / (np.linalg.norm(ref_x) or 1.0)
+    down = np.array([0.0, 0.0, -1.0])
+    ref = tcp_rotation(down, ref_x if np.linalg.norm(ref_x) > 0.5 else np.array([0.0, 1.0, 0.0]))
+
+    def cost(grasp: Grasp) -> float:
+        rot = (world_from_part @ grasp.part_from_tcp)[:3, :3]
+        angle = rotation_angle(ref, rot)
+        off_centre = np.linalg.norm(grasp.contact - centre) / 0.002
+        return float(angle + abs(grasp.setback / finger_length - 0.25) + off_centre)
+
+    return sorted(candidates, key=cost)
+
+
+def gripper_opening(robot: RobotSpec, real: float) -> float:
+    """The gripper command in sim units for a real-unit command (0 closed … 100 open)."""
+    q = np.zeros(len(robot.motor_names))
+    q[-1] = real
+    return float(robot.to_sim(q)[-1])
+
+
+@dataclass(frozen=True)
+class FeasibleGrasp:
+    """A grasp with the arm configurations that realise it in the current scene."""
+
+    grasp: Grasp
+    q_grasp: np.ndarray  # arm joints, sim units
+    q_pregrasp: np.ndarray
+
+
+def feasible_grasps(
+    candidates: list[Grasp],
+    world_from_part: np.ndarray,
+    ik: ArmIK,
+    checker: CollisionChecker,
+    seeds: list[np.ndarray],
+    cfg: GraspConfig,
+    limit: int,
+) -> list[FeasibleGrasp]:
+    """The first `limit` candidates that IK reaches (grasp and pre-grasp) without collisions.
+
+    At the grasp pose the open fingers may touch the part (the fixed jaw rests against it); at the
+    pre-grasp pose nothing may touch.
+    """
+    g_open = gripper_opening(ik.robot, GRIPPER_OPEN[ik.robot.gripper.kind])
+    out = []
+    for grasp in candidates:
+        if -grasp.tcp_target(world_from_part)[2, 2] < np.cos(cfg.max_from_down):
+            continue  # hands come from above the table
+        pivot = world_from_part[:3, :3] @ grasp.contact + world_from_part[:3, 3]
+        target = project_reachable(ik.robot, grasp.tcp_target(world_from_part), pivot, cfg.planar_tol)
+        if target is None:
+            continue
+        grasp = replace(grasp, part_from_tcp=invert(world_from_part) @ target)
+        pre = grasp.pregrasp(world_from_part, cfg.pregrasp_distance)
+        q_pre = ik.solve(pre, seeds)
+        if q_pre is None or not checker.is_valid(np.append(q_pre, g_open)):
+            continue
+        q_grasp = ik.solve(grasp.tcp_target(world_from_part), [q_pre])
+        if q_grasp is None:
+            continue
+        touching = CollisionQuery.allowing(None, (FINGERS, grasp.part))
+        if not checker.is_valid(np.append(q_grasp, g_open), touching):
+            continue
+        out.append(FeasibleGrasp(grasp, q_grasp, q_pre))
+        if len(out) >= limit:
+            break
+    return out

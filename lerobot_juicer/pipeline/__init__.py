@@ -1,0 +1,1 @@
+"""The end-to-end JUICER loop (`juicer-pipeline`) and its report."""

@@ -1,0 +1,416 @@
+"""`juicer-pipeline`: the whole JUICER loop in one command, resumable stage by stage, with a report.
+
+    juicer-pipeline --env.task=peg_in_hole --preset=quick --output_dir=outputs/pipeline
+
+demonstrations → automatic bottleneck annotation → augmentation → train `juicer_dp` (lerobot-train) →
+evaluate (lerobot-eval) → harvest successful rollouts → retrain on everything → evaluate → report.
+Each stage records its result in `<output_dir>/pipeline_state.json` when it completes; a rerun skips
+completed stages and redoes an interrupted one from scratch, so killing the pipeline loses at most
+the stage in flight.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+logger = logging.getLogger(__name__)
+
+STATE_FILE = "pipeline_state.json"
+
+
+@dataclass(frozen=True)
+class Preset:
+    """Sizes of every stage; `quick` fits a 2-core CPU, `paper` is JUICER's scale for GPU users."""
+
+    demos: int
+    augment: int
+    train_steps: int
+    retrain_steps: int
+    eval_episodes: int
+    harvest_episodes: int
+    batch_size: int
+    obs_type: str
+    image_size: int
+    device: str
+    policy_args: tuple[str, ...]
+    retrain_from: str | None = None  # a stage whose checkpoint retraining starts from (None: from scratch)
+    # lerobot-train's data-loader processes. 0 on a 2-core CPU: loader workers and the training step's
+    # threads would contend for the same cores (measured 0.37 s/step with 0, 0.43 with 2).
+    num_workers: int = 8
+
+
+PRESETS: dict[str, Preset] = {
+    "quick": Preset(
+        demos=8,
+        augment=24,
+        train_steps=1500,
+        retrain_steps=600,
+        eval_episodes=10,
+        harvest_episodes=10,
+        batch_size=64,
+        obs_type="state",
+        image_size=64,
+        device="cpu",
+        policy_args=(
+            "--policy.cameras=[]",
+            "--policy.use_language=false",
+            "--policy.horizon=16",
+            "--policy.n_action_steps=8",
+            "--policy.down_dims=[64,128,256]",
+            "--policy.diffusion_step_embed_dim=64",
+            # Predicting the clean chunk instead of the noise fits in a CPU's step budget: at 1200 steps the
+            # epsilon model still missed the peg by 3-5 cm, the sample model carries it to the hole.
+            "--policy.prediction_type=sample",
+            "--policy.optimizer_lr=0.001",
+            "--policy.scheduler_warmup_steps=100",
+        ),
+        retrain_from="train_1",
+        num_workers=0,
+    ),
+    "paper": Preset(
+        demos=50,
+        augment=200,
+        train_steps=100_000,
+        retrain_steps=100_000,
+        eval_episodes=50,
+        harvest_episodes=50,
+        batch_size=256,
+        obs_type="pixels_agent_pos",
+        image_size=224,
+        device="cuda",
+        policy_args=("--policy.use_ema=true", "--policy.use_language=false"),
+    ),
+}
+
+
+@dataclass
+class PipelineEnvConfig:
+    """The simulated task and arm (`--env.task`, `--env.robot`); the preset sets observations and sizes."""
+
+    # Task (peg_in_hole, one_leg).
+    task: str = "peg_in_hole"
+    # Robot (so100, so101, koch, panda).
+    robot: str = "so100"
+
+    def __post_init__(self):
+        from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
+
+        JuicerAssemblyEnvConfig(task=self.task, robot=self.robot)  # unknown names fail here, with the choices
+
+
+@dataclass
+class PipelineConfig:
+    env: PipelineEnvConfig = field(default_factory=PipelineEnvConfig)
+    # quick (CPU, minutes) or paper (JUICER's sizes, GPU).
+    preset: str = "quick"
+    output_dir: Path = Path("outputs/pipeline")
+    seed: int = 0
+    # Overrides of the preset's sizes (None keeps the preset's).
+    demos: int | None = None
+    augment: int | None = None
+    train_steps: int | None = None
+    retrain_steps: int | None = None
+    eval_episodes: int | None = None
+    harvest_episodes: int | None = None
+    # Start over instead of resuming from completed stages.
+    restart: bool = False
+
+    def __post_init__(self):
+        self.sizes()  # an unknown preset or a bad size fails while parsing, with its message
+
+    def sizes(self) -> Preset:
+        if self.preset not in PRESETS:
+            raise ValueError(f"unknown preset {self.preset!r}; choose one of: {', '.join(PRESETS)}")
+        overrides = {
+            k: v for k, v in asdict(self).items() if k in Preset.__dataclass_fields__ and v is not None
+        }
+        for k, v in overrides.items():
+            if v < 0 or (v == 0 and k in ("demos", "train_steps", "eval_episodes")):
+                raise ValueError(f"--{k} must be positive, got {v}")
+        return replace(PRESETS[self.preset], **overrides)
+
+
+@dataclass
+class Context:
+    cfg: PipelineConfig
+    sizes: Preset
+    out: Path
+    state: dict = field(default_factory=dict)
+
+    def path(self, *parts: str) -> Path:
+        return self.out.joinpath(*parts)
+
+    def env_config(self):
+        from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
+
+        return JuicerAssemblyEnvConfig(
+            task=self.cfg.env.task,
+            robot=self.cfg.env.robot,
+            obs_type=self.sizes.obs_type,
+            observation_height=self.sizes.image_size,
+            observation_width=self.sizes.image_size,
+        )
+
+    def save(self) -> None:
+        tmp = self.path(STATE_FILE + ".tmp")
+        tmp.write_text(json.dumps(self.state, indent=1, default=str))
+        tmp.replace(self.path(STATE_FILE))
+
+
+def _dataset(ctx: Context, name: str) -> tuple[str, Path]:
+    return f"local/{name}", ctx.path("datasets", name)
+
+
+def stage_demos(ctx: Context) -> dict:
+    from lerobot_juicer.datagen.dataset.config import DatasetConfig
+    from lerobot_juicer.datagen.demos import DemosConfig, run
+
+    repo_id, root = _dataset(ctx, "demos")
+    report = run(
+        DemosConfig(
+            env=ctx.env_config(),
+            dataset=DatasetConfig(repo_id=repo_id, root=root, num_episodes=ctx.sizes.demos),
+            seed=ctx.cfg.seed,
+            overwrite=True,
+        )
+    )
+    return {"episodes": report.episodes_written, "success_rate": report.success_rate, "frames": report.frames}
+
+
+def stage_annotate(ctx: Context) -> dict:
+    from lerobot_juicer.datagen.annotation.flags import load_dataset, propose_bottlenecks, write_bottlenecks
+    from lerobot_juicer.datagen.dataset.env_sidecar import env_from_dataset
+
+    repo_id, root = _dataset(ctx, "demos")
+    dataset = load_dataset(repo_id, root)
+    marks = propose_bottlenecks(dataset, env_from_dataset(root, obs_type="state"))
+    write_bottlenecks(dataset, marks)
+    return {"bottlenecks": sum(len(v) for v in marks.values())}
+
+
+def stage_augment(ctx: Context) -> dict:
+    from lerobot_juicer.datagen.augmentation.augment import AugmentConfig, run
+    from lerobot_juicer.datagen.dataset.config import DatasetConfig, DatasetRef
+
+    if ctx.sizes.augment == 0:
+        return {"episodes": 0}
+    repo_id, root = _dataset(ctx, "augmented")
+    report = run(
+        AugmentConfig(
+            input=DatasetRef(*_dataset(ctx, "demos")),
+            dataset=DatasetConfig(repo_id=repo_id, root=root, num_episodes=ctx.sizes.augment),
+            seed=ctx.cfg.seed,
+            overwrite=True,
+            max_attempts=2,
+        )
+    )
+    return {
+        "episodes": report.episodes_written,
+        "acceptance": report.success_rate,
+        "rejections": report.failure_reasons,
+    }
+
+
+PROVENANCE = ["sim_state", "source", "source_episode", "source_frame", "bottleneck"]
+
+
+def _merge(ctx: Context, name: str, parts: list[str]) -> tuple[str, Path]:
+    """Merge generated datasets (those that exist) into one training set with aggregate_datasets.
+
+    The training copy drops the provenance columns: policies never see them, and reading them costs
+    LeRobot's data loader about a third of its time per sample.
+    """
+    from lerobot.datasets.dataset_tools import modify_features
+
+    from lerobot_juicer.datagen.annotation.flags import BOTTLENECK, load_dataset, write_bottlenecks
+    from lerobot_juicer.datagen.dataset.writer import merge
+
+    roots = []
+    for part in parts:
+        repo_id, root = _dataset(ctx, part)
+        if not root.exists():
+            continue
+        if BOTTLENECK not in load_dataset(repo_id, root).features:  # rollouts: unflagged, same schema
+            write_bottlenecks(load_dataset(repo_id, root), {})
+        roots.append(root)
+    repo_id, root = _dataset(ctx, name)
+    full = root.with_name(name + "_with_provenance")
+    for path in (root, full):
+        if path.exists():
+            shutil.rmtree(path)
+    merge(repo_id, roots, full)
+    merged = load_dataset(repo_id, full)
+    drop = [c for c in PROVENANCE if c in merged.features]
+    modify_features(merged, remove_features=drop, output_dir=root, repo_id=repo_id)
+    shutil.rmtree(full)
+    return repo_id, root
+
+
+def _lerobot(script: str, args: list[str], log: Path) -> None:
+    exe = Path(sys.executable).with_name(script)
+    with log.open("w") as f:
+        proc = subprocess.run([str(exe), *args], stdout=f, stderr=subprocess.STDOUT)
+    if proc.returncode != 0:
+        tail = "".join(log.read_text().splitlines(keepends=True)[-30:])
+        raise RuntimeError(f"{script} failed (exit {proc.returncode}); last lines of {log}:\n{tail}")
+
+
+def _train(ctx: Context, name: str, dataset: str, steps: int, init_from: str | None = None) -> dict:
+    """lerobot-train on the merged data; `init_from` fine-tunes an earlier stage's checkpoint instead of
+    starting from scratch (the CPU preset's retraining: far fewer steps to take in the new data)."""
+    parts = ["demos", "augmented", "rollouts"] if name == "train_2" else ["demos", "augmented"]
+    repo_id, root = _merge(ctx, dataset, parts)
+    out = ctx.path(name)
+    if out.exists():
+        shutil.rmtree(out)  # an interrupted run: lerobot-train refuses an existing output dir
+    s = ctx.sizes
+    if init_from is None:
+        policy = ["--policy.type=juicer_dp", *s.policy_args]
+    else:
+        policy = [f"--policy.path={ctx.state[init_from]['checkpoint']}"]
+    args = [
+        *policy,
+        f"--policy.device={s.device}",
+        "--policy.push_to_hub=false",
+        f"--dataset.repo_id={repo_id}",
+        f"--dataset.root={root}",
+        f"--steps={steps}",
+        f"--batch_size={s.batch_size}",
+        f"--save_freq={steps}",
+        "--log_freq=100",
+        f"--num_workers={s.num_workers}",
+        "--wandb.enable=false",
+        f"--seed={ctx.cfg.seed}",
+        f"--output_dir={out}",
+        f"--job_name={name}",
+    ]
+    start = time.perf_counter()
+    ctx.path("logs").mkdir(exist_ok=True)
+    _lerobot("lerobot-train", args, ctx.path("logs", f"{name}.log"))
+    from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+
+    meta = LeRobotDatasetMetadata(repo_id, root=root)
+    return {
+        "steps": steps,
+        "seconds": time.perf_counter() - start,
+        "episodes": meta.total_episodes,
+        "frames": meta.total_frames,
+        "checkpoint": str(out / "checkpoints" / "last" / "pretrained_model"),
+    }
+
+
+def _evaluate(ctx: Context, name: str, train_stage: str) -> dict:
+    policy = ctx.state[train_stage]["checkpoint"]
+    out = ctx.path(name)
+    if out.exists():
+        shutil.rmtree(out)
+    env = ctx.env_config()
+    n = ctx.sizes.eval_episodes
+    args = [
+        f"--policy.path={policy}",
+        f"--policy.device={ctx.sizes.device}",
+        "--env.type=juicer_assembly",
+        f"--env.task={env.task}",
+        f"--env.robot={env.robot}",
+        f"--env.obs_type={env.obs_type}",
+        f"--env.observation_height={env.observation_height}",
+        f"--env.observation_width={env.observation_width}",
+        f"--eval.n_episodes={n}",
+        f"--eval.batch_size={min(n, 5)}",
+        "--eval.use_async_envs=false",
+        f"--output_dir={out}",
+        f"--seed={ctx.cfg.seed + 10_000}",
+    ]
+    _lerobot("lerobot-eval", args, ctx.path("logs", f"{name}.log"))
+    overall = json.loads((out / "eval_info.json").read_text())["overall"]
+    videos = sorted(str(p) for p in out.rglob("*.mp4"))[:3]
+    return {"success": overall["pc_success"] / 100.0, "episodes": n, "videos": videos}
+
+
+def stage_harvest(ctx: Context) -> dict:
+    from lerobot_juicer.datagen.dataset.config import DatasetConfig
+    from lerobot_juicer.datagen.harvest.harvest import HarvestConfig, PolicyRef, run
+
+    if ctx.sizes.harvest_episodes == 0:
+        return {"episodes": 0}
+    repo_id, root = _dataset(ctx, "rollouts")
+    report = run(
+        HarvestConfig(
+            policy=PolicyRef(ctx.state["train_1"]["checkpoint"], ctx.sizes.device),
+            env=ctx.env_config(),
+            dataset=DatasetConfig(repo_id=repo_id, root=root, num_episodes=ctx.sizes.harvest_episodes),
+            seed=ctx.cfg.seed + 20_000,
+            overwrite=True,
+            batch_size=min(5, ctx.sizes.harvest_episodes),
+        )
+    )
+    return {
+        "episodes": report.episodes_written,
+        "rollouts": report.attempts,
+        "success_rate": report.success_rate,
+    }
+
+
+def stage_report(ctx: Context) -> dict:
+    from lerobot_juicer.pipeline.report import write_report
+
+    return {"report": str(write_report(ctx.out, ctx.state, asdict(ctx.cfg), asdict(ctx.sizes)))}
+
+
+STAGES: list[tuple[str, Callable[[Context], dict]]] = [
+    ("demos", stage_demos),
+    ("annotate", stage_annotate),
+    ("augment", stage_augment),
+    ("train_1", lambda ctx: _train(ctx, "train_1", "round1", ctx.sizes.train_steps)),
+    ("eval_1", lambda ctx: _evaluate(ctx, "eval_1", "train_1")),
+    ("harvest", stage_harvest),
+    (
+        "train_2",
+        lambda ctx: _train(ctx, "train_2", "round2", ctx.sizes.retrain_steps, ctx.sizes.retrain_from),
+    ),
+    ("eval_2", lambda ctx: _evaluate(ctx, "eval_2", "train_2")),
+    ("report", stage_report),
+]
+
+
+def run(cfg: PipelineConfig) -> dict:
+    sizes = cfg.sizes()
+    out = Path(cfg.output_dir)
+    if cfg.restart and out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
+    ctx = Context(cfg, sizes, out)
+    state_path = out / STATE_FILE
+    if state_path.exists():
+        ctx.state = json.loads(state_path.read_text())
+        if ctx.state.get("_config", {}).get("task") not in (None, cfg.env.task):
+            raise ValueError(
+                f"{out} holds a pipeline for task {ctx.state['_config']['task']!r}; use another "
+                "--output_dir or --restart=true"
+            )
+    ctx.state["_config"] = {"task": cfg.env.task, "robot": cfg.env.robot, "preset": cfg.preset}
+    for name, stage in STAGES:
+        if name in ctx.state:
+            logger.info("[%s] done earlier, skipped", name)
+            continue
+        logger.info("[%s] running", name)
+        start = time.perf_counter()
+        result = stage(ctx)
+        result["stage_seconds"] = round(time.perf_counter() - start, 1)
+        ctx.state[name] = result
+        ctx.save()
+        logger.info(
+            "[%s] done in %.0f s: %s",
+            name,
+            result["stage_seconds"],
+            {k: v for k, v in result.items() if k not in ("videos", "rejections")},
+        )
+    return ctx.state

@@ -1,0 +1,1 @@
+"""Command-line entry points: one `juicer_*.py` per command, each a config dataclass and a `main`."""

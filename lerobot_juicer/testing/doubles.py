@@ -1,0 +1,38 @@
+"""Test doubles that exercise the real recorder and writer at almost no cost (tests and benchmarks)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class HoldPoseExpert:
+    """Holds the robot's home pose for `steps` steps, optionally sleeping per step (tests, benchmarks)."""
+
+    def __init__(self, steps: int, sleep_s: float = 0.0):
+        self.steps, self.sleep_s = steps, sleep_s
+        self._left, self._home = 0, None
+
+    def reset(self, env, rng) -> None:
+        self._left, self._home = self.steps, np.asarray(env.robot.home, dtype=np.float64)
+
+    def act(self, observation):
+        if self._left == 0:
+            return None
+        if self.sleep_s:
+            time.sleep(self.sleep_s)
+        self._left -= 1
+        return self._home
+
+
+@dataclass(frozen=True)
+class HoldPoseFactory:
+    """Factory of `HoldPoseExpert`s: the cheapest real expert, for tests and writer benchmarks."""
+
+    steps: int = 10
+    sleep_s: float = 0.0
+
+    def __call__(self, env) -> HoldPoseExpert:
+        return HoldPoseExpert(self.steps, self.sleep_s)
