@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs what the headless-browser tests (tests/datagen/test_annotate.py) need: Debian's chromium and
 # its matching chromedriver, and the selenium client in .venv. Safe to re-run: each step is skipped when
-# its tool is already there. Needs root (or sudo) for apt-get; the tests skip, saying so, without it.
+# its tool is already there. Without root or sudo it installs nothing system-wide and says so; the browser
+# tests then skip with the command that installs them.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -11,12 +12,19 @@ command -v chromedriver >/dev/null 2>&1 || missing+=(chromium-driver)
 if [ "${#missing[@]}" -gt 0 ]; then
   sudo=""
   if [ "$(id -u)" != 0 ]; then
-    command -v sudo >/dev/null 2>&1 || { echo "error: installing ${missing[*]} needs root (apt-get)" >&2; exit 1; }
-    sudo=sudo
+    if ! command -v sudo >/dev/null 2>&1 || ! sudo -n true 2>/dev/null; then
+      echo "note: ${missing[*]} not installed (apt-get needs root); the browser tests will skip." >&2
+      echo "      To run them: sudo apt-get install chromium chromium-driver" >&2
+      missing=()
+    else
+      sudo=sudo
+    fi
   fi
-  echo "==> installing ${missing[*]} (apt-get)"
-  $sudo apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
+  if [ "${#missing[@]}" -gt 0 ]; then
+    echo "==> installing ${missing[*]} (apt-get)"
+    $sudo apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
+  fi
 fi
 
 if ! .venv/bin/python -c 'import selenium' 2>/dev/null; then

@@ -27,7 +27,7 @@ class SceneOptions:
     """Rendering and physics settings that shape the compiled model."""
 
     image_size: tuple[int, int] = (224, 224)  # (height, width) of every camera
-    shadows: bool = False  # over 10x slower on a CPU renderer
+    shadows: bool = False  # shadow maps cost a CPU renderer most of its frame time
     reflections: bool = False
     physics_dt: float = 0.002  # target physics step; adjusted so that steps divide the control period
     # MuJoCo's no-slip pass after each solve: without it a part squeezed between two jaws creeps through

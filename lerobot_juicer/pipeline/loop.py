@@ -42,8 +42,8 @@ class Preset:
     device: str
     policy_args: tuple[str, ...]
     retrain_from: str | None = None  # a stage whose checkpoint retraining starts from (None: from scratch)
-    # lerobot-train's data-loader processes. 0 on a 2-core CPU: loader workers and the training step's
-    # threads would contend for the same cores (measured 0.37 s/step with 0, 0.43 with 2).
+    # lerobot-train's data-loader processes; 0 loads in the training process, which suits machines whose
+    # few cores the training step's threads already fill.
     num_workers: int = 8
 
 
@@ -66,8 +66,7 @@ PRESETS: dict[str, Preset] = {
             "--policy.n_action_steps=8",
             "--policy.down_dims=[64,128,256]",
             "--policy.diffusion_step_embed_dim=64",
-            # Predicting the clean chunk instead of the noise fits in a CPU's step budget: at 1200 steps the
-            # epsilon model still missed the peg by 3-5 cm, the sample model carries it to the hole.
+            # Clean-chunk prediction at a high learning rate: what a short CPU run fits (docs/NOTES.md).
             "--policy.prediction_type=sample",
             "--policy.optimizer_lr=0.001",
             "--policy.scheduler_warmup_steps=100",

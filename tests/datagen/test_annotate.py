@@ -121,13 +121,11 @@ def _gripper_close_starts(root) -> list[int]:
 def test_auto_proposes_a_bottleneck_shortly_before_the_gripper_closes(peg_root):
     run = subprocess.run(
         [
-            sys.executable,
-            "-m",
-            "lerobot_juicer.datagen.annotation.annotate",
+            str(Path(sys.executable).with_name("juicer-annotate")),
             "--auto=true",
-            "--repo_id=test/annotate",
-        ]
-        + [f"--root={peg_root}"],
+            "--dataset.repo_id=test/annotate",
+            f"--dataset.root={peg_root}",
+        ],
         capture_output=True,
         text=True,
         timeout=300,

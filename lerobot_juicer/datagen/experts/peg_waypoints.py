@@ -10,8 +10,7 @@ import numpy as np
 from lerobot_juicer.transforms import matrix_to_rot6d
 
 # m, tcp above the hole block where the peg is let go: its bottom a few millimetres into the hole, so the
-# walls straighten a peg tilted in the jaws as it drops; pushed deeper, a tilted peg wedges (seeds 0-7 on
-# SO-100, SO-101 and Koch: 8/8 each at 52 mm, 7/8 each at 45 mm).
+# walls straighten a peg tilted in the jaws as it drops; pushed deeper, a tilted peg wedges.
 RELEASE_HEIGHT = 0.052
 # Gripper pointing down, fingers closing along world +y.
 GRASP_ROTATION = np.column_stack([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
