@@ -24,7 +24,11 @@ def test_quick_pipeline_runs_end_to_end_and_resumes(tmp_path):
     state = run(cfg)
     assert [name for name, _ in STAGES] == [k for k in state if not k.startswith("_")]
     assert state["demos"]["episodes"] == 2 and state["augment"]["episodes"] >= 1
-    assert 0.0 <= state["eval_2"]["success"] <= 1.0
+    for stage in ("eval_1", "eval_2"):  # each evaluation's figure is lerobot-eval's, episode by episode
+        info = json.loads((tmp_path / "p" / stage / "eval_info.json").read_text())
+        per_episode = [bool(e["success"]) for e in info["per_episode"]]
+        assert len(per_episode) == state[stage]["episodes"] == 1
+        assert state[stage]["success"] == sum(per_episode) / len(per_episode)
     report = tmp_path / "p" / "report"
     assert (report / "report.md").read_text().startswith("# JUICER pipeline: peg_in_hole")
     assert (report / "success.png").stat().st_size > 1000 and (

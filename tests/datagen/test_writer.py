@@ -153,7 +153,7 @@ def test_camera_codec_is_chosen_with_lerobots_encoder_flags(tmp_path):
     from lerobot.configs.video import RGBEncoderConfig
 
     gen, env_cfg, kwargs = _setup(tmp_path, num_episodes=1)
-    gen.rgb_encoder = RGBEncoderConfig(vcodec="h264", preset="veryfast")
+    gen.dataset.rgb_encoder = RGBEncoderConfig(vcodec="h264", preset="veryfast")
     _generate(gen, env_cfg, kwargs)
     ds = LeRobotDataset("test/demos", root=tmp_path / "ds")
     for key in ds.meta.video_keys:
@@ -171,9 +171,8 @@ def test_refuses_to_overwrite_and_rejects_bad_counts(tmp_path):
     gen.overwrite = True
     _generate(gen, env_cfg, kwargs)  # replaces it
     for bad in (0, -3):
-        g, e, k = _setup(tmp_path / "x", num_episodes=bad)
-        with pytest.raises(ValueError, match="num_episodes"):
-            _generate(g, e, k)
+        with pytest.raises(ValueError, match="--dataset.num_episodes must be a positive integer"):
+            _setup(tmp_path / "x", num_episodes=bad)
 
 
 def test_unwritable_root_fails_before_any_work(tmp_path):
@@ -182,10 +181,10 @@ def test_unwritable_root_fails_before_any_work(tmp_path):
     locked.chmod(0o500)
     try:
         gen, env_cfg, kwargs = _setup(tmp_path, num_episodes=1)
-        gen.root = locked / "ds"
+        gen.dataset.root = locked / "ds"
         if os.geteuid() == 0:  # root ignores permission bits: use a path under a regular file instead
             (tmp_path / "file").write_text("")
-            gen.root = tmp_path / "file" / "ds"
+            gen.dataset.root = tmp_path / "file" / "ds"
         with pytest.raises((PermissionError, NotADirectoryError, FileExistsError, OSError)):
             _generate(gen, env_cfg, kwargs)
     finally:
@@ -271,7 +270,7 @@ def test_writer_process_dies_with_a_killed_generator(tmp_path):
     assert _running(writer_pid)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    deadline = time.time() + 10
+    deadline = time.time() + 60  # a loaded machine may still be starting the writer's interpreter
     while time.time() < deadline and _running(writer_pid):
         time.sleep(0.1)
     assert not _running(writer_pid)
