@@ -75,7 +75,7 @@ def write_tiny_dataset(
     root: Path,
     repo_id: str = "local/juicer_tiny",
     n_episodes: int = 4,
-    frames_per_episode: int = 24,
+    frames_per_episode: int | tuple[int, ...] = 24,
     image_shape: tuple[int, int, int] = TINY_IMAGE_SHAPE,
     tasks: tuple[str, ...] = TASKS,
     seed: int = 0,
@@ -84,6 +84,7 @@ def write_tiny_dataset(
 
     Episodes alternate between `tasks`; the actions of each task drift in a different direction so a
     policy has something task-dependent to learn. Images are stored as PNG frames (no video encoding).
+    `frames_per_episode` is one length for every episode or one per episode.
     """
     from lerobot.datasets import LeRobotDataset
 
@@ -104,11 +105,14 @@ def write_tiny_dataset(
         repo_id=repo_id, fps=30, features=features, root=root, robot_type="so100", use_videos=False
     )
     rng = np.random.default_rng(seed)
-    for episode in range(n_episodes):
+    lengths = (
+        (frames_per_episode,) * n_episodes if isinstance(frames_per_episode, int) else frames_per_episode
+    )
+    for episode, n_frames in enumerate(lengths):
         task = tasks[episode % len(tasks)]
         direction = 1.0 if episode % len(tasks) == 0 else -1.0
         state = rng.uniform(-10, 10, 6).astype(np.float32)
-        for _ in range(frames_per_episode):
+        for _ in range(n_frames):
             action = (state + direction * 5.0).astype(np.float32)
             frame = {OBS_STATE: state, ACTION: action, "task": task}
             for key in CAMERAS:

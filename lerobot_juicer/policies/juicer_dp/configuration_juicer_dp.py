@@ -20,6 +20,7 @@ IMAGE_POOLINGS = ("avg", "spatial_softmax")
 BETA_SCHEDULES = ("linear", "scaled_linear", "squaredcos_cap_v2")
 PREDICTION_TYPES = ("epsilon", "sample")
 INFERENCE_SCHEDULERS = ("DDIM", "DDPM")
+DEFAULT_TEXT_ENCODER = "openai/clip-vit-base-patch32"
 
 
 @PreTrainedConfig.register_subclass("juicer_dp")
@@ -92,7 +93,7 @@ class JuicerDPConfig(PreTrainedConfig):
     use_language: bool = True
     # Frozen CLIP text tower: any Hub id or local directory that `CLIPTextModel.from_pretrained` and
     # `AutoTokenizer.from_pretrained` accept. Its weights are not stored in the policy checkpoint.
-    text_encoder: str = "openai/clip-vit-base-patch32"
+    text_encoder: str = DEFAULT_TEXT_ENCODER
     # Size the pooled text embedding is projected to.
     text_feature_dim: int = 128
     # Longer instructions are truncated to this many tokens (CLIP's context is 77).

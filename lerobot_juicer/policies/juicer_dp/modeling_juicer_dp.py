@@ -12,8 +12,10 @@ It is a thin variant of LeRobot's `diffusion` policy. Reused as they are: the 1-
 """
 
 import copy
+import logging
 import math
 from collections import deque
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import torch
@@ -29,9 +31,11 @@ from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 from lerobot.utils.import_utils import _diffusers_available, require_package
 from torch import Tensor, nn
 
+from lerobot_juicer.errors import UserError
+
 # Importing the processor module registers its step, so a saved preprocessor loads wherever a
 # juicer_dp policy is built (lerobot-train and lerobot-eval build the policy first).
-from .configuration_juicer_dp import JuicerDPConfig
+from .configuration_juicer_dp import DEFAULT_TEXT_ENCODER, JuicerDPConfig
 from .processor_juicer_dp import TASK_KEY, canonical_task_list
 
 if TYPE_CHECKING or _diffusers_available:
@@ -40,6 +44,11 @@ if TYPE_CHECKING or _diffusers_available:
 else:
     DDIMScheduler = None
     DDPMScheduler = None
+
+logger = logging.getLogger(__name__)
+
+# Frames LeRobot's sampler never starts a sample at, as a share of the dataset, above which the policy warns.
+SHORT_EPISODES_WARN_FRACTION = 0.25
 
 # ImageNet statistics: right for torchvision's pretrained weights, a harmless fixed scaling otherwise.
 _IMAGENET_MEAN = (0.485, 0.456, 0.406)
@@ -153,6 +162,30 @@ class JuicerRgbEncoder(DiffusionRgbEncoder):
 # ----------------------------------------------------------------------------------------------------
 
 
+class TextEncoderUnavailableError(UserError, OSError):
+    """The CLIP text encoder named by `text_encoder` cannot be loaded (not cached and no Hub, or no folder)."""
+
+
+def text_encoder_error(name_or_path: str, error: BaseException) -> str:
+    """One line naming what failed to load and the three ways out: a local copy, a download, no language."""
+    reason = (str(error).strip().splitlines() or [type(error).__name__])[0].strip()
+    path = Path(name_or_path).expanduser()
+    if path.is_dir():
+        what, hub_id = f"the folder '{name_or_path}' holds no loadable CLIP text model", DEFAULT_TEXT_ENCODER
+    elif path.is_absolute() or name_or_path.startswith((".", "~")):
+        what, hub_id = f"the folder '{name_or_path}' does not exist", DEFAULT_TEXT_ENCODER
+    else:
+        what, hub_id = (
+            f"'{name_or_path}' is not in the Hugging Face cache and could not be fetched",
+            name_or_path,
+        )
+    return (
+        f"juicer_dp cannot load its CLIP text encoder: {what} ({reason}). Either pass "
+        "--policy.text_encoder=<local dir> (a CLIP text model saved with save_pretrained), download it once "
+        f"with `hf download {hub_id}`, or train without instructions with --policy.use_language=false."
+    )
+
+
 class CachedTextEncoder:
     """Frozen CLIP text tower that encodes every distinct instruction once and then serves it from a cache.
 
@@ -167,8 +200,13 @@ class CachedTextEncoder:
         require_package("transformers", extra="transformers-dep")
         from transformers import AutoTokenizer, CLIPTextModel
 
-        self.tokenizer = AutoTokenizer.from_pretrained(name_or_path)
-        self.model = CLIPTextModel.from_pretrained(name_or_path).float().eval().requires_grad_(False)
+        try:
+            self.tokenizer = AutoTokenizer.from_pretrained(name_or_path)
+            self.model = CLIPTextModel.from_pretrained(name_or_path).float().eval().requires_grad_(False)
+        # transformers raises OSError for a missing folder, file, repo or connection, ValueError for a
+        # folder whose files make no tokenizer.
+        except (OSError, ValueError) as e:
+            raise TextEncoderUnavailableError(text_encoder_error(name_or_path, e)) from None
         self.max_length = min(max_length, self.model.config.max_position_embeddings)
         self.hidden_size: int = self.model.config.hidden_size
         self._cache: dict[str, Tensor] = {}
@@ -340,17 +378,49 @@ class JuicerDPModel(nn.Module):
 # ----------------------------------------------------------------------------------------------------
 
 
+def short_episodes_warning(config: JuicerDPConfig, dataset_meta) -> str | None:
+    """The warning for a dataset whose episodes are short next to `drop_n_last_frames`, or None.
+
+    LeRobot's training sampler starts samples only at the first `length - drop_n_last_frames` frames of an
+    episode, so an episode no longer than that gives no sample and the frames after it are seen only as
+    the actions of earlier starts. Warns when an episode gives no sample or when at least
+    `SHORT_EPISODES_WARN_FRACTION` of all frames are never a start.
+    """
+    episodes = getattr(dataset_meta, "episodes", None)
+    drop = config.drop_n_last_frames
+    if not drop or episodes is None or "length" not in episodes.column_names:
+        return None
+    lengths = [int(n) for n in episodes["length"]]
+    empty = sum(n <= drop for n in lengths)
+    never_start = sum(min(n, drop) for n in lengths)
+    total = sum(lengths)
+    if not total or (not empty and never_start < SHORT_EPISODES_WARN_FRACTION * total):
+        return None
+    return (
+        f"juicer_dp: in dataset '{getattr(dataset_meta, 'repo_id', '?')}', {empty} of {len(lengths)} episodes "
+        f"are no longer than drop_n_last_frames={drop} and give no training sample, and {never_start} of "
+        f"{total} frames ({100 * never_start / total:.0f} %) are never a sample's start (drop_n_last_frames "
+        "defaults to horizon - n_action_steps - n_obs_steps + 1). Record longer episodes, or lower "
+        "--policy.drop_n_last_frames (with --policy.do_mask_loss_for_padding=true the actions padded past "
+        "an episode's end stay out of the loss)."
+    )
+
+
 class JuicerDPPolicy(PreTrainedPolicy):
     """Language-conditioned diffusion policy (JUICER for assembly, ScalingUp for language tasks)."""
 
     config_class = JuicerDPConfig
     name = "juicer_dp"
 
-    def __init__(self, config: JuicerDPConfig, **kwargs):
-        """Builds the policy; `kwargs` (dataset stats and metadata from `make_policy`) are not needed."""
+    def __init__(self, config: JuicerDPConfig, dataset_meta=None, **kwargs):
+        """Builds the policy. `dataset_meta` (from `make_policy` when training) is only read to warn about
+        episodes too short for `drop_n_last_frames`; the other `kwargs` (dataset stats) are not needed."""
         require_package("diffusers", extra="diffusion")
         super().__init__(config)
         config.validate_features()
+        message = short_episodes_warning(config, dataset_meta)
+        if message:
+            logger.warning(message)
         self.config = config
         self.text_encoder = (
             CachedTextEncoder(config.text_encoder, config.tokenizer_max_length)
@@ -468,9 +538,11 @@ class JuicerDPPolicy(PreTrainedPolicy):
         expected = tuple(self.config.image_features[cameras[0]].shape)
         got = shapes[cameras[0]]
         if self.config.resize_shape is None and got != expected:
+            _, height, width = expected
             raise ValueError(
-                f"Camera images are {got} (C, H, W) but the policy was built for {expected}; "
-                "set `resize_shape` to accept other resolutions."
+                f"Camera images are {got} (C, H, W) but the policy was built for {expected}: render the env "
+                f"at that size (lerobot-eval --env.observation_height={height} --env.observation_width={width}) "
+                f"or resize every image to it (--policy.resize_shape=[{height},{width}])."
             )
 
     def _text_embeddings(self, batch: dict, batch_size: int) -> Tensor | None:
