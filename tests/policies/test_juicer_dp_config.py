@@ -14,11 +14,11 @@ from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 from lerobot.processor import PolicyProcessorPipeline
 from lerobot.utils.constants import ACTION, OBS_STATE
 
+from lerobot_juicer.configs import config_names, config_path
+from lerobot_juicer.errors import UserError
 from lerobot_juicer.policies.juicer_dp.configuration_juicer_dp import JuicerDPConfig
 from lerobot_juicer.policies.juicer_dp.modeling_juicer_dp import JuicerDPPolicy
 from lerobot_juicer.policies.juicer_dp.processor_juicer_dp import JuicerTaskProcessorStep
-
-REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_registered_and_resolved_by_lerobot_conventions(make_config):
@@ -89,11 +89,14 @@ def test_config_module_imports_nothing_heavy():
     assert json.loads(out.strip().replace("'", '"')) == ["lerobot_juicer"]
 
 
-@pytest.mark.parametrize("name", ["juicer_dp_paper", "juicer_dp_cpu"])
-def test_shipped_train_configs_parse(name):
-    path = REPO_ROOT / "configs" / f"{name}.json"
+def _parse_train_config(config_file: Path | None, args: list[str]) -> TrainPipelineConfig:
     with draccus.config_type("json"):
-        cfg = draccus.parse(TrainPipelineConfig, str(path), args=["--dataset.repo_id=local/any"])
+        return draccus.parse(TrainPipelineConfig, config_file, args=["--dataset.repo_id=local/any", *args])
+
+
+@pytest.mark.parametrize("name", config_names())
+def test_shipped_train_configs_parse(name):
+    cfg = _parse_train_config(config_path(name), [])
     assert isinstance(cfg.policy, JuicerDPConfig) and cfg.policy.type == "juicer_dp"
     assert cfg.policy.push_to_hub is False
     if name == "juicer_dp_paper":
@@ -105,6 +108,41 @@ def test_shipped_train_configs_parse(name):
         assert cfg.policy.use_ema
     else:
         assert cfg.policy.cameras == [] and max(cfg.policy.down_dims) <= 256  # state-only, small U-Net
+        # On a CPU the data loader runs in the training process: workers compete for the same cores.
+        assert cfg.policy.device == "cpu" and cfg.num_workers == 0
+
+
+def test_quick_config_trains_what_the_quick_pipeline_preset_trains():
+    """`juicer_dp_quick.json` and `juicer-pipeline --preset=quick`'s first lerobot-train give one config."""
+    from lerobot_juicer.pipeline.loop import PRESETS
+
+    quick = PRESETS["quick"]
+    pipeline = _parse_train_config(
+        None,
+        [
+            "--policy.type=juicer_dp",
+            *quick.policy_args,
+            f"--policy.device={quick.device}",
+            "--policy.push_to_hub=false",
+            f"--steps={quick.train_steps}",
+            f"--batch_size={quick.batch_size}",
+            f"--num_workers={quick.num_workers}",
+        ],
+    )
+    shipped = _parse_train_config(config_path("juicer_dp_quick"), [])
+    assert shipped.policy == pipeline.policy
+    assert (shipped.steps, shipped.batch_size, shipped.num_workers) == (
+        pipeline.steps,
+        pipeline.batch_size,
+        pipeline.num_workers,
+    )
+
+
+def test_config_names_and_unknown_name():
+    assert config_names() == ["juicer_dp_cpu", "juicer_dp_paper", "juicer_dp_quick"]
+    assert config_path("juicer_dp_cpu.json") == config_path("juicer_dp_cpu")
+    with pytest.raises(UserError, match="no shipped config 'cpu'; choose one of: juicer_dp_cpu, "):
+        config_path("cpu")
 
 
 def test_processors_normalise_check_task_and_round_trip(make_config, tmp_path):

@@ -2,6 +2,7 @@
 
 import os
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -57,11 +58,13 @@ def test_checkpoint_reloads_like_policy_path_and_acts(trained_checkpoint, tiny_d
 
 
 def test_shipped_cpu_config_trains_through_config_path(tmp_path, tiny_dataset, tiny_clip_dir, train_command):
-    """The README's `--config_path=configs/juicer_dp_cpu.json` command (shortened, tiny text encoder)."""
+    """The README's `--config_path=$(juicer-config juicer_dp_cpu)` command (shortened, tiny text encoder)."""
     root, repo_id = tiny_dataset
+    lookup = [sys.executable, "-m", "lerobot_juicer.configs", "juicer_dp_cpu"]
+    config_file = subprocess.run(lookup, capture_output=True, text=True, check=True, cwd=REPO_ROOT).stdout
     command = [
         train_command(root, repo_id, tiny_clip_dir, tmp_path, 1)[0],  # the lerobot-train executable
-        f"--config_path={REPO_ROOT / 'configs' / 'juicer_dp_cpu.json'}",
+        f"--config_path={config_file.strip()}",
         f"--dataset.repo_id={repo_id}",
         f"--dataset.root={root}",
         f"--policy.text_encoder={tiny_clip_dir}",
