@@ -7,7 +7,6 @@ from dataclasses import dataclass, field
 
 from lerobot_juicer.datagen.dataset.config import GenerationConfig, GenerationReport
 from lerobot_juicer.datagen.dataset.generate import generate
-from lerobot_juicer.datagen.recording.episode import Source
 from lerobot_juicer.datagen.recording.producers import ExpertProducer
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
 
@@ -20,6 +19,13 @@ class TeleopConfig:
     type: str | None = None
     # Serial port of a leader arm (so100_leader, so101_leader, koch_leader).
     port: str | None = None
+    # What the operator watches: web (the front and wrist cameras on a local page), mujoco (MuJoCo's
+    # viewer; needs a display), none, or auto (mujoco when DISPLAY/WAYLAND_DISPLAY is set, else web).
+    view: str = "auto"
+    # Port of the web view on 127.0.0.1 (0: any free one).
+    view_port: int = 8766
+    # Step in real time at --env.fps, so the frames' timestamps are the wall-clock time the operator saw.
+    realtime: bool = True
 
 
 @dataclass
@@ -45,29 +51,42 @@ class ScriptedExpertFactory:
         return make_expert(self.task, noise=self.noise, grasp_choice=self.grasp_choice)
 
 
-@dataclass(frozen=True)
-class TeleopExpertFactory:
-    kind: str
-    port: str | None = None
-
-    def __call__(self, env):
-        from lerobot_juicer.datagen.teleop import make_teleop_expert
-
-        options = {"port": self.port} if self.port else {}
-        return make_teleop_expert(self.kind, **options)
-
-
 def run(cfg: DemosConfig) -> GenerationReport:
     if cfg.teleop.type:
-        if cfg.num_workers != 1:
-            raise ValueError("teleoperation drives one env: use --num_workers=1")
-        factory, source = TeleopExpertFactory(cfg.teleop.type, cfg.teleop.port), Source.TELEOP
-    else:
-        from lerobot_juicer.datagen.experts.pick_and_insert import make_expert
+        return _run_teleop(cfg)
+    from lerobot_juicer.datagen.experts.pick_and_insert import make_expert
 
-        make_expert(cfg.env.task, grasp_choice=cfg.expert_grasp)  # bad names fail now, with the choices
-        factory = ScriptedExpertFactory(cfg.env.task, cfg.expert_noise, cfg.expert_grasp)
-        source = Source.SCRIPTED
+    make_expert(cfg.env.task, grasp_choice=cfg.expert_grasp)  # bad names fail now, with the choices
+    factory = ScriptedExpertFactory(cfg.env.task, cfg.expert_noise, cfg.expert_grasp)
+    return _generate(
+        cfg,
+        ExpertProducer(
+            factory, max_steps=cfg.env.max_episode_steps, record_action_space=cfg.env.action_space
+        ),
+    )
+
+
+def _run_teleop(cfg: DemosConfig) -> GenerationReport:
+    """Teleop in this process (one env): the device and the view are closed however the run ends."""
+    from lerobot_juicer.datagen.teleop import make_teleop_expert
+    from lerobot_juicer.datagen.teleop.live import TeleopSession
+
+    if cfg.num_workers != 1:
+        raise ValueError("teleoperation drives one env: use --num_workers=1")
+    expert = make_teleop_expert(cfg.teleop.type, **({"port": cfg.teleop.port} if cfg.teleop.port else {}))
+    session = TeleopSession(
+        expert,
+        view=cfg.teleop.view,
+        port=cfg.teleop.view_port,
+        realtime=cfg.teleop.realtime,
+        max_steps=cfg.env.max_episode_steps,
+        record_action_space=cfg.env.action_space,
+    )
+    with session:
+        return _generate(cfg, session)
+
+
+def _generate(cfg: DemosConfig, producer) -> GenerationReport:
     from lerobot_juicer.envs.robot_catalog import get_robot
 
     robot = get_robot(cfg.env.robot)
@@ -77,12 +96,7 @@ def run(cfg: DemosConfig) -> GenerationReport:
         features=cfg.env.dataset_features(),
         fps=cfg.env.fps,
         robot_type=robot.lerobot_robot_type or robot.name,
-        source=ExpertProducer(
-            factory,
-            source=source,
-            max_steps=cfg.env.max_episode_steps,
-            record_action_space=cfg.env.action_space,
-        ),
+        source=producer,
         generator="juicer-demos",
         card_details={
             "teleop": cfg.teleop.type,

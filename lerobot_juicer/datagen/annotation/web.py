@@ -172,7 +172,79 @@ def parse_marks(payload: object) -> dict[int, list[int]]:
         ) from e
 
 
-class AnnotateHandler(BaseHTTPRequestHandler):
+class LocalPageHandler(BaseHTTPRequestHandler):
+    """What every local page's handler shares: the Host check, JSON in and out, errors, static files."""
+
+    static_dir: Path = STATIC  # the page's files, served at / (index.html) and /static/<name>
+
+    server: LocalPageServer
+
+    def _guarded(self, action: Callable[[], None]) -> None:
+        try:
+            self._check_host()
+            action()
+        except RequestError as e:
+            self._send_error(e)
+        except Exception as e:
+            logger.exception("request %s failed", self.path)
+            self._send_error(RequestError(HTTPStatus.INTERNAL_SERVER_ERROR, f"{type(e).__name__}: {e}"))
+
+    def _check_host(self) -> None:
+        """Refuse requests addressed to another name (DNS rebinding: a web page posing as localhost)."""
+        host = (self.headers.get("Host") or "").rsplit(":", 1)[0].strip("[]")
+        if host not in self.server.allowed_hosts:
+            raise RequestError(HTTPStatus.FORBIDDEN, f"unexpected Host header {host!r}")
+
+    def _read_json(self) -> object:
+        """The request's JSON body. Only `application/json` is read: that content type cannot be sent
+        cross-origin without a CORS preflight, which this server never grants, so other web pages open
+        in the browser cannot post to it."""
+        if self.headers.get_content_type() != "application/json":
+            raise RequestError(HTTPStatus.UNSUPPORTED_MEDIA_TYPE, f"POST {self.path} takes application/json")
+        length = int(self.headers.get("Content-Length") or 0)
+        try:
+            return json.loads(self.rfile.read(length) or b"null")
+        except json.JSONDecodeError as e:
+            raise RequestError(HTTPStatus.BAD_REQUEST, f"invalid JSON: {e}") from e
+
+    def _send_static(self, path: str) -> None:
+        name = "index.html" if path in ("", "/") else path.removeprefix("/static/")
+        files = {
+            p.name: p for p in self.static_dir.iterdir() if p.suffix in CONTENT_TYPES
+        }  # no path traversal
+        if name not in files:
+            raise RequestError(HTTPStatus.NOT_FOUND, f"not found: {path}")
+        file = files[name]
+        self._send(HTTPStatus.OK, f"{CONTENT_TYPES[file.suffix]}; charset=utf-8", file.read_bytes())
+
+    def _send_json(self, payload: dict, status: HTTPStatus = HTTPStatus.OK) -> None:
+        self._send(status, "application/json", json.dumps(payload).encode())
+
+    def _send_error(self, error: RequestError) -> None:
+        self._send_json({"error": str(error)}, error.status)
+
+    def _send(
+        self,
+        status: HTTPStatus,
+        content_type: str,
+        body: bytes,
+        cache: str = "no-store",
+        headers: dict[str, str] | None = None,
+    ) -> None:
+        self.send_response(status)
+        self.send_header("Content-Type", content_type)
+        self.send_header("Content-Length", str(len(body)))
+        self.send_header("Cache-Control", cache)
+        for name, value in (headers or {}).items():
+            self.send_header(name, value)
+        self.end_headers()
+        self.wfile.write(body)
+
+    def log_message(self, format, *args):  # noqa: A002 (the base class's signature)
+        logger.debug("%s %s", self.address_string(), format % args)
+
+
+class AnnotateHandler(LocalPageHandler):
     """Routes the page's requests to the server's `AnnotationSession`."""
 
     server: AnnotateServer
@@ -194,33 +266,8 @@ class AnnotateHandler(BaseHTTPRequestHandler):
             return
         self._guarded(self._save)
 
-    def _guarded(self, action: Callable[[], None]) -> None:
-        try:
-            self._check_host()
-            action()
-        except RequestError as e:
-            self._send_error(e)
-        except Exception as e:
-            logger.exception("request %s failed", self.path)
-            self._send_error(RequestError(HTTPStatus.INTERNAL_SERVER_ERROR, f"{type(e).__name__}: {e}"))
-
-    def _check_host(self) -> None:
-        """Refuse requests addressed to another name (DNS rebinding: a web page posing as localhost)."""
-        host = (self.headers.get("Host") or "").rsplit(":", 1)[0].strip("[]")
-        if host not in self.server.allowed_hosts:
-            raise RequestError(HTTPStatus.FORBIDDEN, f"unexpected Host header {host!r}")
-
     def _save(self) -> None:
-        # A JSON content type cannot be sent cross-origin without a CORS preflight, which this server
-        # never grants: other web pages open in the browser cannot post marks.
-        if self.headers.get_content_type() != "application/json":
-            raise RequestError(HTTPStatus.UNSUPPORTED_MEDIA_TYPE, "POST /api/save takes application/json")
-        length = int(self.headers.get("Content-Length") or 0)
-        try:
-            payload = json.loads(self.rfile.read(length) or b"null")
-        except json.JSONDecodeError as e:
-            raise RequestError(HTTPStatus.BAD_REQUEST, f"invalid JSON: {e}") from e
-        saved = self.server.session.save(parse_marks(payload))
+        saved = self.server.session.save(parse_marks(self._read_json()))
         self._send_json({"marks": {str(ep): frames for ep, frames in saved.items()}})
 
     def _send_frame(self, query: dict[str, str]) -> None:
@@ -232,43 +279,25 @@ class AnnotateHandler(BaseHTTPRequestHandler):
         # Frames never change within a session (the URL carries the session token): let the browser cache.
         self._send(HTTPStatus.OK, "image/jpeg", data, cache="private, max-age=3600")
 
-    def _send_static(self, path: str) -> None:
-        name = "index.html" if path in ("", "/") else path.removeprefix("/static/")
-        files = {p.name: p for p in STATIC.iterdir() if p.suffix in CONTENT_TYPES}  # no path traversal
-        if name not in files:
-            raise RequestError(HTTPStatus.NOT_FOUND, f"not found: {path}")
-        file = files[name]
-        self._send(HTTPStatus.OK, f"{CONTENT_TYPES[file.suffix]}; charset=utf-8", file.read_bytes())
 
-    def _send_json(self, payload: dict, status: HTTPStatus = HTTPStatus.OK) -> None:
-        self._send(status, "application/json", json.dumps(payload).encode())
-
-    def _send_error(self, error: RequestError) -> None:
-        self._send_json({"error": str(error)}, error.status)
-
-    def _send(self, status: HTTPStatus, content_type: str, body: bytes, cache: str = "no-store") -> None:
-        self.send_response(status)
-        self.send_header("Content-Type", content_type)
-        self.send_header("Content-Length", str(len(body)))
-        self.send_header("Cache-Control", cache)
-        self.end_headers()
-        self.wfile.write(body)
-
-    def log_message(self, format, *args):  # noqa: A002 (the base class's signature)
-        logger.debug("%s %s", self.address_string(), format % args)
-
-
-class AnnotateServer(ThreadingHTTPServer):
-    """A `ThreadingHTTPServer` that carries the session its handlers serve."""
+class LocalPageServer(ThreadingHTTPServer):
+    """A page's `ThreadingHTTPServer`: answers only requests addressed to `host` or to localhost."""
 
     daemon_threads = True
 
-    def __init__(self, session: AnnotationSession, host: str, port: int):
-        super().__init__((host, port), AnnotateHandler)
-        self.session = session
+    def __init__(self, handler: type[LocalPageHandler], host: str, port: int):
+        super().__init__((host, port), handler)
         self.allowed_hosts = {"127.0.0.1", "localhost", "::1", host}
 
     @property
     def url(self) -> str:
         host, port = self.server_address[:2]
         return f"http://{host}:{port}/"
+
+
+class AnnotateServer(LocalPageServer):
+    """A `LocalPageServer` that carries the session its handlers serve."""
+
+    def __init__(self, session: AnnotationSession, host: str, port: int):
+        super().__init__(AnnotateHandler, host, port)
+        self.session = session

@@ -20,6 +20,7 @@ from lerobot_juicer.datagen.teleop.commands import (
     describe_keymap,
 )
 from lerobot_juicer.datagen.teleop.devices import (
+    BrowserKeys,
     GamepadSource,
     LeaderArmSource,
     LiveKeyboard,
@@ -31,6 +32,7 @@ from lerobot_juicer.datagen.teleop.expert import TeleopExpert, TeleopSettings
 from lerobot_juicer.datagen.teleop.registry import TELEOP_DEVICES, TELEOP_KINDS, make_teleop_expert
 
 __all__ = [
+    "BrowserKeys",
     "DEFAULT_KEYMAP",
     "MOTION_AXES",
     "TELEOP_KINDS",

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib
 import logging
+import threading
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
@@ -101,6 +102,36 @@ class LiveKeyboard(KeySource):
         if not self.teleop.is_connected:
             raise TeleopClosedError("the keyboard stopped listening (Esc pressed?)")
         return {n for n in map(key_name, self.teleop.get_action()) if n is not None}
+
+
+class BrowserKeys(KeySource):
+    """Keys held on the live-view page (`--teleop.type=browser`): teleop where no desktop keyboard is read.
+
+    The page sends the set of held keys on every key-down and key-up (`update`, from the server's
+    thread). A key pressed and released between two control steps counts as held at the next step,
+    so a quick tap still moves the arm one step and fires its press control.
+    """
+
+    def __init__(self, keymap: Mapping[str, str] | None = None):
+        super().__init__(keymap)
+        self._lock = threading.Lock()
+        self._down: frozenset[str] = frozenset()  # held on the page now
+        self._tapped: set[str] = set()  # went down since the last step
+
+    def update(self, held: Iterable[str]) -> None:
+        keys = frozenset(held)
+        with self._lock:
+            self._tapped |= keys - self._down
+            self._down = keys
+
+    def disconnect(self) -> None:
+        with self._lock:
+            self._down, self._tapped = frozenset(), set()
+
+    def _held(self) -> frozenset[str]:
+        with self._lock:
+            keys, self._tapped = self._down | self._tapped, set()
+        return keys
 
 
 def _lerobot_keyboard():

@@ -10,6 +10,7 @@ from typing import Any
 from lerobot_juicer.datagen.teleop.commands import TeleopDevice
 from lerobot_juicer.datagen.teleop.devices import (
     LEROBOT_LEADERS,
+    BrowserKeys,
     GamepadSource,
     LeaderArmSource,
     LiveKeyboard,
@@ -20,6 +21,7 @@ from lerobot_juicer.datagen.teleop.expert import TeleopExpert, TeleopSettings
 # kind → factory of its source; the factory's keyword arguments are that kind's options.
 TELEOP_DEVICES: dict[str, Callable[..., TeleopDevice]] = {
     "keyboard": LiveKeyboard,  # keymap=
+    "browser": BrowserKeys,  # keymap=; the keys held on the live-view page (needs --teleop.view=web)
     "scripted": ScriptedKeys,  # steps=[...], keymap=
     "gamepad": GamepadSource,  # hidapi_fallback=
     # port=, keys="keyboard" | KeySource | None, teleop= (a ready device), LeRobot config fields (id=…)

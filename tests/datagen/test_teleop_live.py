@@ -1,0 +1,344 @@
+"""Live teleop: steps paced to the wall clock, the cameras on a local page (headless Chromium), MuJoCo's
+viewer where a display exists, and devices and the page's port released on every way out."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import socket
+import tempfile
+import threading
+import time
+import urllib.error
+import urllib.request
+
+import numpy as np
+import pytest
+
+from lerobot_juicer.datagen.teleop import (
+    TELEOP_DEVICES,
+    BrowserKeys,
+    ScriptedKeys,
+    TeleopUnavailableError,
+    make_teleop_expert,
+)
+from lerobot_juicer.datagen.teleop.live import Pacer, TeleopSession
+from lerobot_juicer.datagen.teleop.view import View, make_view, resolve_view
+from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+
+SEED = 3
+FPS = 30
+SIZE = 64  # camera size of the envs the page shows
+CHROMIUM, CHROMEDRIVER = shutil.which("chromium"), shutil.which("chromedriver")
+INSTALL_HINT = "run `bash scripts/browser_deps.sh` (apt-get chromium chromium-driver, pip selenium)"
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--no-first-run",
+    "--disable-background-networking",
+]
+
+
+class ClockView(View):
+    """Notes the wall-clock time of every picture the session shows (after each reset, step, undo)."""
+
+    def __init__(self):
+        self.times: list[float] = []
+
+    def show(self, env, observation, episode=None):
+        self.times.append(time.perf_counter())
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def port_is_free(port: int) -> bool:
+    """Whether a server could listen on `port` now (as http.server binds: SO_REUSEADDR, so connections
+    the closed server left in TIME_WAIT do not count; a socket still listening does)."""
+    with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+        return True
+
+
+# --- pacing -------------------------------------------------------------------------------------------
+
+
+def test_a_paced_episode_takes_its_frames_in_wall_clock_time():
+    env = JuicerAssemblyEnv(task="peg_in_hole", robot="so100", obs_type="state", fps=FPS)
+    n_keys = 45
+    clock = ClockView()
+    with TeleopSession(make_teleop_expert("scripted", steps=["w"] * n_keys), view="none") as session:
+        session.views.append(clock)
+        episode = session(env, seed=SEED)
+    env.close()
+    # One picture at the reset and one after each recorded step (the keys, then the settle frames).
+    assert len(clock.times) == len(episode) + 1 and len(episode) >= n_keys
+    elapsed = np.asarray(clock.times) - clock.times[0]
+    due = np.arange(len(elapsed)) / FPS  # the frames' dataset timestamps
+    assert elapsed[-1] == pytest.approx(due[-1], rel=0.05)
+    assert np.abs(elapsed - due).max() < 0.05 * due[-1]  # on time throughout, not only on average
+
+
+def test_the_pacer_makes_up_a_slow_step_and_restarts_after_a_stall():
+    pacer = Pacer(fps=50, max_lag=0.25)
+    start = time.perf_counter()
+    pacer.wait()
+    time.sleep(0.05)  # one step 2.5 frames late: the next waits return at once until on schedule
+    for _ in range(9):
+        pacer.wait()
+    assert time.perf_counter() - start == pytest.approx(10 / 50, abs=0.01)
+    assert pacer.restarts == 0
+    time.sleep(0.3)  # a stall longer than max_lag: a new schedule from now, not 15 frames at once
+    pacer.wait()
+    assert pacer.restarts == 1
+    restarted = time.perf_counter()
+    pacer.wait()
+    assert time.perf_counter() - restarted == pytest.approx(1 / 50, abs=0.01)
+
+
+# --- the web page -------------------------------------------------------------------------------------
+
+
+@pytest.fixture
+def browser():
+    if not (CHROMIUM and CHROMEDRIVER):
+        pytest.skip(f"chromium/chromedriver not installed: {INSTALL_HINT}")
+    webdriver = pytest.importorskip("selenium.webdriver", reason=f"selenium not installed: {INSTALL_HINT}")
+    from selenium.webdriver.chrome.service import Service
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    profile = tempfile.mkdtemp(prefix="juicer-chromium-")
+    for flag in [*CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--window-size=900,700"]:
+        options.add_argument(flag)
+    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
+    try:
+        yield driver
+    finally:
+        driver.quit()
+        shutil.rmtree(profile, ignore_errors=True)
+
+
+class LivePage:
+    """The live view in the browser: the frame counter and the pixels of the picture shown."""
+
+    def __init__(self, driver, url):
+        from selenium.webdriver.support.ui import WebDriverWait
+
+        self.driver, self.wait = driver, WebDriverWait(driver, 60)
+        driver.get(url)
+
+    def seq(self) -> int:
+        return int(self.driver.find_element("id", "status").get_attribute("data-seq") or 0)
+
+    def until_seq(self, seq: int) -> int:
+        self.wait.until(lambda _: self.seq() >= seq)
+        return self.seq()
+
+    def pixels(self) -> np.ndarray:
+        """The picture on the page as the browser decoded it (RGBA, from a canvas)."""
+        self.wait.until(
+            lambda _: self.driver.execute_script("return document.getElementById('frame').complete")
+        )
+        width, height, data = self.driver.execute_script(
+            """const img = document.getElementById('frame');
+            const canvas = document.createElement('canvas');
+            canvas.width = img.naturalWidth; canvas.height = img.naturalHeight;
+            const context = canvas.getContext('2d');
+            context.drawImage(img, 0, 0);
+            return [canvas.width, canvas.height,
+                    Array.from(context.getImageData(0, 0, canvas.width, canvas.height).data)];"""
+        )
+        return np.asarray(data, dtype=np.float64).reshape(height, width, 4)
+
+    def press(self, key, seconds: float) -> None:
+        from selenium.webdriver.common.action_chains import ActionChains
+
+        ActionChains(self.driver).key_down(key).perform()
+        time.sleep(seconds)
+        ActionChains(self.driver).key_up(key).perform()
+
+
+def record_in_thread(session, obs_type="state"):
+    """Records one episode in a thread of its own (the env, and its renderer, are made there)."""
+    result = {}
+
+    def run():
+        env = JuicerAssemblyEnv(
+            task="peg_in_hole", robot="so100", obs_type=obs_type, image_size=(SIZE, SIZE), fps=FPS
+        )
+        try:
+            result["episode"] = episode = session(env, seed=SEED)
+            result["tcp"] = env.ee_pose()[:3]
+            env.set_state(episode.frames[0].sim_state)
+            result["start_tcp"] = env.ee_pose()[:3]
+        except BaseException as e:  # re-raised by the test
+            result["error"] = e
+        finally:
+            env.close()
+
+    thread = threading.Thread(target=run)
+    thread.start()
+    return thread, result
+
+
+@pytest.mark.parametrize("obs_type", ["state", "pixels_agent_pos"])
+def test_the_page_shows_the_cameras_moving_while_keys_are_sent(browser, obs_type):
+    # Still for 20 frames, then 6 s of motion: time for a slow browser to catch several frames of it.
+    keys = make_teleop_expert("scripted", steps=[[]] * 20 + ["w"] * 60 + ["e"] * 60 + ["a"] * 60)
+    session = TeleopSession(keys, view="web", port=0)
+    with session:
+        page = LivePage(browser, session.urls[0])
+        thread, result = record_in_thread(session, obs_type)
+        first = page.until_seq(1)
+        before = page.pixels()
+        assert before.shape == (SIZE, 2 * SIZE, 4)  # front and wrist side by side
+        # 30 pictures on: 1 s of motion with camera observations, 2 s when rendered (capped at 15 fps).
+        page.wait.until(lambda _: page.seq() >= first + 30 or not thread.is_alive())
+        assert page.seq() > first
+        after = page.pixels()
+        thread.join(timeout=60)
+        assert "error" not in result, result.get("error")
+    assert np.abs(after - before)[..., :3].mean() > 2.0  # the arm moved in the picture
+    page.wait.until(lambda _: browser.find_element("id", "status").get_attribute("data-ended") == "true")
+
+
+def test_keys_held_on_the_page_drive_the_arm(browser):
+    from selenium.webdriver.common.keys import Keys
+
+    session = TeleopSession(make_teleop_expert("browser"), view="auto", port=0)
+    with session:
+        page = LivePage(browser, session.urls[0])
+        assert "Keys typed on this page drive the arm" in browser.find_element("id", "keys-note").text
+        thread, result = record_in_thread(session)
+        page.until_seq(2)
+        start = page.pixels()
+        page.press("w", 1.0)  # forward for a second: ~30 steps of 4 mm
+        moved = page.pixels()
+        page.press(Keys.ENTER, 0.2)  # done
+        thread.join(timeout=60)
+        assert "error" not in result, result.get("error")
+    moved_tcp = result["tcp"] - result["start_tcp"]
+    assert moved_tcp[0] > 0.05  # forward, as `w` means…
+    assert np.abs(moved_tcp[1:]).max() < 0.02  # …and nowhere else
+    assert np.abs(moved - start)[..., :3].mean() > 1.0  # and the page showed it
+
+
+def test_the_key_endpoint_refuses_bad_requests():
+    with TeleopSession(make_teleop_expert("scripted", steps=[]), view="web", port=0) as plain:
+        assert _post(plain.urls[0], {"held": ["w"]})[0] == 409  # the page's keys drive nothing here
+    session = TeleopSession(make_teleop_expert("browser"), view="web", port=0)
+    with session:
+        url = session.urls[0]
+        assert _post(url, {"held": "w"})[0] == 400
+        assert _post(url, {"held": ["w"]}, content_type="text/plain")[0] == 415  # no cross-site posts
+        assert _post(url, {"held": ["w", "space"]}) == (200, {"held": ["space", "w"]})
+        assert session.expert.source.poll().motion[0] == 1.0  # the device got them
+
+
+def _post(url, payload, content_type="application/json"):
+    request = urllib.request.Request(
+        url + "api/keys", json.dumps(payload).encode(), {"Content-Type": content_type}, method="POST"
+    )
+    try:
+        with urllib.request.urlopen(request, timeout=10) as response:
+            return response.status, json.loads(response.read())
+    except urllib.error.HTTPError as e:
+        return e.code, json.loads(e.read())
+
+
+def test_a_tap_between_two_steps_is_not_lost():
+    keys = BrowserKeys()
+    keys.update(["w"])
+    keys.update([])  # released before the next step
+    assert keys.poll().motion[0] == 1.0
+    assert keys.poll().motion[0] == 0.0
+    keys.update(["space"])
+    assert keys.poll().gripper == "toggle"
+    assert keys.poll().gripper == "stay"  # still held: one press
+
+
+# --- views and their flags ----------------------------------------------------------------------------
+
+
+def test_views_follow_the_display(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert resolve_view("auto") == "web"
+    with pytest.raises(TeleopUnavailableError, match="needs a display.*--teleop.view=web"):
+        make_view("mujoco")
+    monkeypatch.setenv("DISPLAY", ":0")
+    assert resolve_view("auto") == "mujoco"
+    assert resolve_view("auto", BrowserKeys()) == "web"  # the page's keys need the page
+    with pytest.raises(ValueError, match="--teleop.view=web"):
+        resolve_view("mujoco", BrowserKeys())
+    with pytest.raises(ValueError, match="unknown teleop view 'vr'.*auto, web, mujoco, none"):
+        resolve_view("vr")
+
+
+def test_a_busy_port_fails_with_what_to_do():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        expert = make_teleop_expert("scripted", steps=[])
+        with pytest.raises(TeleopUnavailableError, match="--teleop.view_port"):
+            TeleopSession(expert, view="web", port=port)
+
+
+# --- closing ------------------------------------------------------------------------------------------
+
+
+class FailingKeys(ScriptedKeys):
+    """Scripted keys that fail at step 5 the way a device can (`error`), after checking the page is up."""
+
+    error: type[BaseException] = RuntimeError
+    port: int = 0
+    instances: list[FailingKeys] = []
+
+    def __init__(self, **_):
+        super().__init__(["w"] * 20)
+        self.disconnects, self.page_was_up = 0, False
+        FailingKeys.instances.append(self)
+
+    def disconnect(self):
+        self.disconnects += 1
+
+    def _held(self):
+        if self._next == 5:
+            with urllib.request.urlopen(f"http://127.0.0.1:{self.port}/api/info", timeout=10) as response:
+                self.page_was_up = response.status == 200
+            raise self.error("the device failed mid-episode")
+        return super()._held()
+
+
+@pytest.mark.parametrize("error", [RuntimeError, KeyboardInterrupt])
+def test_the_device_and_the_page_are_closed_when_an_episode_fails(tmp_path, monkeypatch, error):
+    from lerobot_juicer.datagen.dataset.config import DatasetConfig
+    from lerobot_juicer.datagen.demos import DemosConfig, TeleopConfig, run
+
+    port = free_port()
+    monkeypatch.setattr(FailingKeys, "error", error)
+    monkeypatch.setattr(FailingKeys, "port", port)
+    monkeypatch.setattr(FailingKeys, "instances", [])
+    monkeypatch.setitem(TELEOP_DEVICES, "failing", FailingKeys)
+    cfg = DemosConfig(
+        teleop=TeleopConfig(type="failing", view="web", view_port=port),
+        dataset=DatasetConfig(num_episodes=1, repo_id="test/teleop_fails", root=tmp_path / "ds"),
+    )
+    cfg.env.obs_type = "state"
+    with pytest.raises(error, match="failed mid-episode"):
+        run(cfg)
+    (device,) = FailingKeys.instances
+    assert device.page_was_up and device.disconnects >= 1
+    assert port_is_free(port)
+    with pytest.raises(urllib.error.URLError):
+        urllib.request.urlopen(f"http://127.0.0.1:{port}/api/info", timeout=5)
