@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Installs what the headless-browser tests (tests/datagen/test_annotate.py) need: Debian's chromium and
-# its matching chromedriver, and the selenium client in .venv. Safe to re-run: each step is skipped when
+# Installs what the headless-browser tests (tests/datagen/test_annotate.py, test_teleop_live.py) need:
+# Debian's chromium and its matching chromedriver, the selenium client in .venv, and Xvfb (a virtual
+# display for the MuJoCo-viewer test). Safe to re-run: each step is skipped when
 # its tool is already there. Without root or sudo it installs nothing system-wide and says so; the browser
 # tests then skip with the command that installs them.
 set -euo pipefail
@@ -9,12 +10,13 @@ cd "$(dirname "$0")/.."
 missing=()
 command -v chromium >/dev/null 2>&1 || missing+=(chromium)
 command -v chromedriver >/dev/null 2>&1 || missing+=(chromium-driver)
+command -v xvfb-run >/dev/null 2>&1 || missing+=(xvfb xauth)  # a display for MuJoCo's viewer (teleop)
 if [ "${#missing[@]}" -gt 0 ]; then
   sudo=""
   if [ "$(id -u)" != 0 ]; then
     if ! command -v sudo >/dev/null 2>&1 || ! sudo -n true 2>/dev/null; then
       echo "note: ${missing[*]} not installed (apt-get needs root); the browser tests will skip." >&2
-      echo "      To run them: sudo apt-get install chromium chromium-driver" >&2
+      echo "      To run them: sudo apt-get install ${missing[*]}" >&2
       missing=()
     else
       sudo=sudo

@@ -4,8 +4,11 @@ viewer where a display exists, and devices and the page's port released on every
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import socket
+import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -282,6 +285,65 @@ def test_views_follow_the_display(monkeypatch):
         resolve_view("mujoco", BrowserKeys())
     with pytest.raises(ValueError, match="unknown teleop view 'vr'.*auto, web, mujoco, none"):
         resolve_view("vr")
+
+
+# Runs under xvfb-run in a process of its own: GLFW windows and the test process's EGL renderers apart.
+MUJOCO_VIEWER_SCRIPT = """
+import json, time
+import numpy as np
+from PIL import ImageGrab
+from lerobot_juicer.datagen.teleop import make_teleop_expert
+from lerobot_juicer.datagen.teleop.live import TeleopSession
+from lerobot_juicer.datagen.teleop.view import View
+from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+
+def screen():
+    time.sleep(1.0)  # the viewer draws in a thread of its own
+    return np.asarray(ImageGrab.grab(), dtype=np.float64)
+
+class Grab(View):
+    def __init__(self):
+        self.first = None
+    def show(self, env, observation, episode=None):
+        if self.first is None:
+            self.first = screen()
+
+env = JuicerAssemblyEnv(task="peg_in_hole", robot="so100", obs_type="state")
+session = TeleopSession(make_teleop_expert("scripted", steps=["w"] * 20 + ["e"] * 20), view="auto")
+with session:
+    (viewer,) = session.views
+    grab = Grab()
+    session.views.append(grab)
+    episode = session(env, seed=3)
+    last = screen()
+    running = viewer._viewer.is_running()
+print(json.dumps({
+    "view": type(viewer).__name__, "frames": len(episode), "running": running,
+    "closed": viewer._viewer is None,
+    "lit": float((last.max(axis=2) > 30).mean()),
+    "changed": float((np.abs(last - grab.first).max(axis=2) > 40).mean()),
+}))
+"""
+
+
+def test_mujoco_viewer_shows_the_scene_where_a_display_exists():
+    xvfb_run = shutil.which("xvfb-run")
+    if xvfb_run is None:
+        pytest.skip(f"xvfb-run not installed (a virtual display): {INSTALL_HINT}")
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    run = subprocess.run(
+        [xvfb_run, "-a", "-s", "-screen 0 800x600x24", sys.executable, "-c", MUJOCO_VIEWER_SCRIPT],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    result = json.loads(run.stdout.strip().splitlines()[-1])
+    assert result["view"] == "MujocoView" and result["frames"] >= 40  # "auto" chose it: a display exists
+    assert result["running"] and result["closed"]  # open while teleoperating, closed with the session
+    assert result["lit"] > 0.2  # the window shows the scene…
+    assert result["changed"] > 0.004  # …and the arm moving in it (a still scene changes no pixel)
 
 
 def test_a_busy_port_fails_with_what_to_do():

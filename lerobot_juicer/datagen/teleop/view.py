@@ -222,6 +222,9 @@ class MujocoView(View):
             self._viewer = mujoco.viewer.launch_passive(
                 env.model, env.data, show_left_ui=False, show_right_ui=False
             )
+            # Opens on the front camera, the policy's view; Esc frees the camera, [ and ] cycle cameras.
+            self._viewer.cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+            self._viewer.cam.fixedcamid = env.model.camera("front").id
         if self._viewer.is_running():  # the operator may close the window; teleop goes on
             self._viewer.sync()
 
