@@ -2,6 +2,10 @@
 
 juicer-demos --env.task=one_leg --env.robot=so100 --dataset.num_episodes=10 --dataset.repo_id=me/one_leg_demos
 juicer-demos --env.task=peg_in_hole --teleop.type=keyboard --dataset.num_episodes=5 --dataset.repo_id=me/peg_teleop
+juicer-demos --env.task=peg_in_hole --teleop.type=browser --dataset.repo_id=me/peg_teleop   # keys typed on the page
+
+Teleop runs in real time at --env.fps and shows the cameras at http://127.0.0.1:8766/ (--teleop.view=web, the
+default without a display) or in MuJoCo's viewer (--teleop.view=mujoco, the default with one).
 """
 
 import logging
@@ -21,7 +25,12 @@ def demos(cfg: DemosConfig) -> GenerationReport:
         from lerobot_juicer.datagen.teleop import describe_keymap
 
         logger.info("teleoperation keys:\n%s", describe_keymap())
-    report = run(cfg)
+    try:
+        report = run(cfg)
+    except KeyboardInterrupt:  # the device and the live view are closed by then
+        raise SystemExit(
+            "juicer-demos: interrupted; the episodes already written are kept: rerun with --resume=true"
+        ) from None
     logger.info(
         "%d episodes at %s: success %.0f%% over %d attempts, %.0f frames/s",
         report.episodes_written,

@@ -28,8 +28,11 @@ USER_ERRORS = (UserError, ValueError, FileNotFoundError)
 
 def setup_logging() -> None:
     """One format for every command; LeRobot's dataset chatter (aggregation, loading) kept quiet."""
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    # force: importing LeRobot logs through the root logger (lerobot.utils.import_utils), which installs a
+    # WARNING-level handler, so a plain basicConfig would be a no-op and every INFO line lost.
+    logging.basicConfig(level=logging.INFO, format="%(message)s", force=True)
     logging.getLogger("lerobot").setLevel(logging.WARNING)
+    logging.getLogger("OpenGL").setLevel(logging.WARNING)  # PyOpenGL's import notes, at every render setup
 
 
 def renamed_flag(args: Sequence[str], renames: Mapping[str, str]) -> str | None:

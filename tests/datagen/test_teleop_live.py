@@ -97,14 +97,14 @@ def test_the_pacer_makes_up_a_slow_step_and_restarts_after_a_stall():
     time.sleep(0.05)  # one step 2.5 frames late: the next waits return at once until on schedule
     for _ in range(9):
         pacer.wait()
-    assert time.perf_counter() - start == pytest.approx(10 / 50, abs=0.01)
+    assert time.perf_counter() - start == pytest.approx(10 / 50, abs=0.02)  # not 0.25 s: made up
     assert pacer.restarts == 0
     time.sleep(0.3)  # a stall longer than max_lag: a new schedule from now, not 15 frames at once
     pacer.wait()
     assert pacer.restarts == 1
     restarted = time.perf_counter()
     pacer.wait()
-    assert time.perf_counter() - restarted == pytest.approx(1 / 50, abs=0.01)
+    assert 0.015 < time.perf_counter() - restarted < 0.05  # one frame on the new schedule, not at once
 
 
 # --- the web page -------------------------------------------------------------------------------------

@@ -4,6 +4,11 @@
     expert = make_teleop_expert("scripted", steps=[["w"]] * 30 + ["space", [], "u", "enter"])
     episode = record_episode(env, expert, seed=0, source=Source.TELEOP)   # env: action_space="joint"
 
+`juicer-demos --teleop.type=<kind>` records through a `TeleopSession` (`live.py`): every step paced to
+the env's fps, the cameras on a local page or in MuJoCo's viewer (`view.py`, `--teleop.view`), the
+device and the view closed however the run ends. `--teleop.type=browser` drives the arm from keys held
+on that page, for machines without a desktop keyboard.
+
 Default keys (`DEFAULT_KEYMAP`): w/s ±x, a/d ±y, e/q up/down, arrows pitch (up/down) and roll
 (left/right), z/c yaw, space toggles the gripper, u undoes 10 frames, enter ends the episode,
 backspace discards it (`expert.discarded`).
@@ -29,6 +34,7 @@ from lerobot_juicer.datagen.teleop.devices import (
     TeleopUnavailableError,
 )
 from lerobot_juicer.datagen.teleop.expert import TeleopExpert, TeleopSettings
+from lerobot_juicer.datagen.teleop.live import LiveEnv, Pacer, TeleopSession
 from lerobot_juicer.datagen.teleop.registry import TELEOP_DEVICES, TELEOP_KINDS, make_teleop_expert
 
 __all__ = [
@@ -41,12 +47,15 @@ __all__ = [
     "GripperCommand",
     "KeySource",
     "LeaderArmSource",
+    "LiveEnv",
     "LiveKeyboard",
+    "Pacer",
     "ScriptedKeys",
     "TeleopClosedError",
     "TeleopCommand",
     "TeleopEvent",
     "TeleopExpert",
+    "TeleopSession",
     "TeleopSettings",
     "TeleopDevice",
     "TeleopUnavailableError",

@@ -40,7 +40,10 @@ CAMERAS = ("front", "wrist")
 POLL_TIMEOUT = 1.0  # s a frame request waits for a newer frame: bounds how long shutdown waits on it
 FAREWELL_WAIT = 1.0  # s closing waits for a watching page to ask again and be told teleop has ended
 WATCHED_FOR = 3.0  # s after its last request a page still counts as watching
-RENDER_FPS = 15.0  # most frames per second rendered for the page when the observation has no images
+# Without images in the observation the page's pictures are rendered in the control loop: at most
+# RENDER_FPS of them, and on a slow machine few enough that rendering takes at most RENDER_SHARE of the time.
+RENDER_FPS = 15.0
+RENDER_SHARE = 0.2
 
 
 class View:
@@ -170,7 +173,7 @@ class WebView(View):
             ) from e
         self._thread = threading.Thread(target=self.server.serve_forever, name="teleop-view", daemon=True)
         self._thread.start()
-        self._last_render = float("-inf")
+        self._next_render = float("-inf")
         logger.info("teleop live view: open %s", self.url)
 
     @property
@@ -181,12 +184,13 @@ class WebView(View):
         if not self.board.watched():
             return  # nobody is looking: no rendering, no copies
         images = (observation or {}).get("pixels")
-        if images is None:  # a state-only env, or an undo: render the cameras, at most RENDER_FPS
-            now = time.monotonic()
-            if observation is not None and now - self._last_render < 1.0 / RENDER_FPS:
+        if images is None:  # a state-only env, or an undo: render the cameras, sparingly
+            start = time.perf_counter()
+            if observation is not None and start < self._next_render:
                 return
-            self._last_render = now
             images = {c: env.render_camera(c) for c in CAMERAS}
+            took = time.perf_counter() - start
+            self._next_render = start + max(1.0 / RENDER_FPS, took / RENDER_SHARE)
         caption = {"Sim-Time": f"{env.data.time:.2f}"}
         if episode is not None:
             caption["Episode"] = str(episode)
