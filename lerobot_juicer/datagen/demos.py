@@ -27,6 +27,11 @@ class TeleopConfig:
     # Step in real time at --env.fps, so the frames' timestamps are the wall-clock time the operator saw.
     realtime: bool = True
 
+    def __post_init__(self):
+        from lerobot_juicer.datagen.teleop.view import check_view
+
+        check_view(self.view)
+
 
 @dataclass
 class DemosConfig(GenerationConfig):

@@ -346,6 +346,28 @@ def test_mujoco_viewer_shows_the_scene_where_a_display_exists():
     assert result["changed"] > 0.004  # …and the arm moving in it (a still scene changes no pixel)
 
 
+def test_a_bad_view_flag_fails_at_parsing_with_the_choices():
+    import draccus
+
+    from lerobot_juicer.datagen.demos import DemosConfig
+
+    cfg = draccus.parse(
+        DemosConfig, args=["--teleop.type=browser", "--teleop.view=web", "--teleop.view_port=0"]
+    )
+    assert (cfg.teleop.type, cfg.teleop.view, cfg.teleop.view_port, cfg.teleop.realtime) == (
+        "browser",
+        "web",
+        0,
+        True,
+    )
+    with pytest.raises(draccus.utils.ParsingError) as info:
+        draccus.parse(DemosConfig, args=["--teleop.view=vr"])
+    cause = info.value
+    while cause.__cause__ is not None:
+        cause = cause.__cause__
+    assert "unknown teleop view 'vr'; choose one of: auto, web, mujoco, none" in str(cause)
+
+
 def test_a_busy_port_fails_with_what_to_do():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

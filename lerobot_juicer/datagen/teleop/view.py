@@ -246,14 +246,20 @@ def has_display() -> bool:
 VIEWS: dict[str, type[View] | None] = {"web": WebView, "mujoco": MujocoView, "none": None}
 
 
+VIEW_KINDS = ("auto", *VIEWS)
+
+
+def check_view(kind: str) -> None:
+    if kind not in VIEW_KINDS:
+        raise ValueError(f"unknown teleop view {kind!r}; choose one of: {', '.join(VIEW_KINDS)}")
+
+
 def resolve_view(kind: str, source=None) -> str:
     """`kind` with "auto" made concrete: MuJoCo's viewer on a desktop, the web page elsewhere.
 
     Keys typed on the page (`BrowserKeys`) need the page, so they always get the web view.
     """
-    choices = ", ".join(["auto", *VIEWS])
-    if kind != "auto" and kind not in VIEWS:
-        raise ValueError(f"unknown teleop view {kind!r}; choose one of: {choices}")
+    check_view(kind)
     if isinstance(source, BrowserKeys):
         if kind not in ("auto", "web"):
             raise ValueError(
