@@ -125,7 +125,7 @@ class TeleopSession:
     ):
         self.expert, self.realtime = expert, realtime
         self.producer = ExpertProducer(self._the_expert, source=Source.TELEOP, **producer_options)
-        self._live: LiveEnv | None = None
+        self.live: LiveEnv | None = None  # around the env of the latest episode
         try:
             self.views = [v for v in [make_view(view, source=expert.source, host=host, port=port)] if v]
         except BaseException:
@@ -142,10 +142,10 @@ class TeleopSession:
         return [view.url for view in self.views if getattr(view, "url", None)]
 
     def __call__(self, env, seed: int, index: int = 0) -> Episode:
-        if self._live is None or self._live.env is not env:
-            self._live = LiveEnv(env, self.views, self.realtime)
-        self._live.episode = index
-        return self.producer(self._live, seed, index)
+        if self.live is None or self.live.env is not env:
+            self.live = LiveEnv(env, self.views, self.realtime)
+        self.live.episode = index
+        return self.producer(self.live, seed, index)
 
     def close(self) -> None:
         """Close the views and the device; each is closed even when another fails to."""
