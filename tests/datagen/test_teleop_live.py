@@ -272,7 +272,7 @@ def test_a_tap_between_two_steps_is_not_lost():
 # --- views and their flags ----------------------------------------------------------------------------
 
 
-def test_views_follow_the_display(monkeypatch):
+def test_views_follow_the_display(monkeypatch, tmp_path):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert resolve_view("auto") == "web"
@@ -280,7 +280,11 @@ def test_views_follow_the_display(monkeypatch):
         make_view("mujoco")
     monkeypatch.setenv("DISPLAY", ":0")
     assert resolve_view("auto") == "mujoco"
-    assert resolve_view("auto", BrowserKeys()) == "web"  # the page's keys need the page
+    assert resolve_view("auto", BrowserKeys()) == "web"  # the page's keys need the page…
+    leader = make_teleop_expert(
+        "so100_leader", port="/dev/null", keys=BrowserKeys(), calibration_dir=tmp_path
+    ).source  # LeRobot's own leader class, never connected
+    assert resolve_view("auto", leader) == "web"  # …also as a leader arm's undo/done keys
     with pytest.raises(ValueError, match="--teleop.view=web"):
         resolve_view("mujoco", BrowserKeys())
     with pytest.raises(ValueError, match="unknown teleop view 'vr'.*auto, web, mujoco, none"):

@@ -21,7 +21,7 @@ from lerobot.utils.robot_utils import precise_sleep
 
 from lerobot_juicer.datagen.recording.episode import Episode, Source
 from lerobot_juicer.datagen.recording.producers import ExpertProducer
-from lerobot_juicer.datagen.teleop.view import View, make_view
+from lerobot_juicer.datagen.teleop.view import View, WebView, make_view
 
 logger = logging.getLogger(__name__)
 
@@ -139,7 +139,7 @@ class TeleopSession:
     @property
     def urls(self) -> list[str]:
         """Where the web views can be opened."""
-        return [view.url for view in self.views if getattr(view, "url", None)]
+        return [view.url for view in self.views if isinstance(view, WebView)]
 
     def __call__(self, env, seed: int, index: int = 0) -> Episode:
         if self.live is None or self.live.env is not env:

@@ -158,10 +158,11 @@ class WebView(View):
 
     def __init__(self, source=None, host: str = "127.0.0.1", port: int = 8766):
         self.board = FrameBoard()
-        keys = source if isinstance(source, BrowserKeys) else None
+        key_source = keys_of(source)
+        keys = key_source if isinstance(key_source, BrowserKeys) else None
         info = {
             "cameras": list(CAMERAS),
-            "keys": describe_keymap(source.keymap) if isinstance(source, KeySource) else "",
+            "keys": describe_keymap(key_source.keymap) if key_source is not None else "",
             "browser_keys": keys is not None,
         }
         try:
@@ -238,6 +239,12 @@ class MujocoView(View):
             self._viewer = None
 
 
+def keys_of(source) -> KeySource | None:
+    """The keys a device reads: a key source itself, or a leader arm's undo/done keys."""
+    keys = source if isinstance(source, KeySource) else getattr(source, "keys", None)
+    return keys if isinstance(keys, KeySource) else None
+
+
 def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
@@ -257,10 +264,11 @@ def check_view(kind: str) -> None:
 def resolve_view(kind: str, source=None) -> str:
     """`kind` with "auto" made concrete: MuJoCo's viewer on a desktop, the web page elsewhere.
 
-    Keys typed on the page (`BrowserKeys`) need the page, so they always get the web view.
+    Keys typed on the page (`BrowserKeys`, alone or as a leader arm's event keys) need the page, so
+    they always get the web view.
     """
     check_view(kind)
-    if isinstance(source, BrowserKeys):
+    if isinstance(keys_of(source), BrowserKeys):
         if kind not in ("auto", "web"):
             raise ValueError(
                 f"--teleop.type=browser reads keys from the web page: use --teleop.view=web, not {kind}"
