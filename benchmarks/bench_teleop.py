@@ -39,7 +39,8 @@ def run(obs_type: str, frames: int, size: int, fps: int, realtime: bool) -> dict
         episode = session(env, seed=0)
         restarts = session.live.pacer.restarts if realtime else 0
     env.close()
-    elapsed = np.asarray(clock.times) - clock.times[0]
+    shown = np.asarray(clock.times[1:])  # after each step; pacing starts with the first
+    elapsed = shown - shown[0]
     due = np.arange(len(elapsed)) / fps
     return {
         "frames": len(episode),
@@ -47,7 +48,7 @@ def run(obs_type: str, frames: int, size: int, fps: int, realtime: bool) -> dict
         "due_s": due[-1],
         "error_pct": 100 * (elapsed[-1] - due[-1]) / due[-1],
         "max_frame_error_ms": 1000 * np.abs(elapsed - due).max(),
-        "ms_per_step": 1000 * elapsed[-1] / len(episode),
+        "ms_per_step": 1000 * elapsed[-1] / (len(elapsed) - 1),
         "restarts": restarts,
     }
 

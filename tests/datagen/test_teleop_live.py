@@ -84,8 +84,10 @@ def test_a_paced_episode_takes_its_frames_in_wall_clock_time():
     env.close()
     # One picture at the reset and one after each recorded step (the keys, then the settle frames).
     assert len(clock.times) == len(episode) + 1 and len(episode) >= n_keys
-    elapsed = np.asarray(clock.times) - clock.times[0]
-    due = np.arange(len(elapsed)) / FPS  # the frames' dataset timestamps
+    # Pacing starts with the first step; from then on frame k is shown k / fps after frame 0's step.
+    shown = np.asarray(clock.times[1:])
+    elapsed = shown - shown[0]
+    due = np.arange(len(elapsed)) / FPS  # the frames' dataset timestamps, less the first
     assert elapsed[-1] == pytest.approx(due[-1], rel=0.05)
     assert np.abs(elapsed - due).max() < 0.05 * due[-1]  # on time throughout, not only on average
 

@@ -72,6 +72,9 @@ class LiveEnv:
         self.env, self.views = env, views
         self.pacer = Pacer(env.metadata["render_fps"]) if realtime else None
         self.episode: int | None = None  # the output episode being recorded, for the views' caption
+        # After a reset or an undo the schedule starts at the next step: the first frame is when the
+        # operator's first command is applied, however long the reset and the device's set-up took.
+        self._new_schedule = True
 
     def __getattr__(self, name: str) -> Any:  # only reached for names LiveEnv does not define
         return getattr(self.env, name)
@@ -79,10 +82,13 @@ class LiveEnv:
     def reset(self, **kwargs):
         observation, info = self.env.reset(**kwargs)
         self._show(observation)
-        self._restart()  # the operator's first frame is now, however long the reset took
+        self._new_schedule = True
         return observation, info
 
     def step(self, action):
+        if self.pacer is not None and self._new_schedule:
+            self.pacer.restart()
+            self._new_schedule = False
         result = self.env.step(action)
         if self.pacer is not None:
             self.pacer.wait()  # before showing: the picture appears when its frame is due
@@ -92,11 +98,7 @@ class LiveEnv:
     def set_state(self, state) -> None:
         self.env.set_state(state)
         self._show(None)  # an undo: the views jump back with the simulation
-        self._restart()
-
-    def _restart(self) -> None:
-        if self.pacer is not None:
-            self.pacer.restart()
+        self._new_schedule = True
 
     def _show(self, observation: dict | None) -> None:
         for view in self.views:
