@@ -92,6 +92,25 @@ def test_a_paced_episode_takes_its_frames_in_wall_clock_time():
     assert np.abs(elapsed - due).max() < 0.05 * due[-1]  # on time throughout, not only on average
 
 
+def test_the_live_session_records_what_the_plain_recorder_does():
+    """Pacing and views only wait and look: the same keys (with an undo) give the same episode, bit for bit."""
+    from lerobot_juicer.datagen.recording.episode import Source
+    from lerobot_juicer.datagen.recording.producers import ExpertProducer
+
+    steps = ["w"] * 15 + ["space"] + ["e"] * 9 + ["u"] + ["a"] * 10 + ["enter"]
+    env = JuicerAssemblyEnv(task="peg_in_hole", robot="so100", obs_type="state", fps=FPS)
+    plain_expert = make_teleop_expert("scripted", steps=steps)
+    plain = ExpertProducer(lambda env: plain_expert)(env, seed=SEED)
+    with TeleopSession(make_teleop_expert("scripted", steps=steps), view="none", realtime=False) as session:
+        live = session(env, seed=SEED)
+    env.close()
+    assert len(live) == len(plain) == 25 + 5  # 35 steps less 10 undone, then 5 settle frames
+    for a, b in zip(live.frames, plain.frames, strict=True):
+        np.testing.assert_array_equal(a.action, b.action)
+        np.testing.assert_array_equal(a.sim_state, b.sim_state)
+    assert live.source is Source.TELEOP
+
+
 def test_the_pacer_makes_up_a_slow_step_and_restarts_after_a_stall():
     pacer = Pacer(fps=50, max_lag=0.25)
     start = time.perf_counter()
