@@ -5,6 +5,13 @@
 gym-aloha pins an older MuJoCo, so it runs in its own virtual environment (`python -m venv X &&
 X/bin/pip install gym-aloha`), driven through a subprocess; without `--aloha-python` its row is skipped.
 Targets (issue 3): ours within 20% of raw; at least 20x gym-aloha in camera frames per second.
+
+    .venv/bin/python benchmarks/bench_env.py --noslip --steps 2000 --rounds 5
+
+`--noslip` measures instead what MuJoCo's no-slip pass costs: state-only env steps/s (no rendering) with
+the scene's no-slip iterations and with none, toggled on the same compiled model
+(`env.model.opt.noslip_iterations`), in alternating rounds; median of the rounds. The arm holds its home
+pose, so the contacts solved are the parts resting on the table.
 """
 
 from __future__ import annotations
@@ -12,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -77,6 +85,47 @@ def bench_raw(size: int, steps: int, task: str, robot: str) -> dict:
     return {"steps_per_s": steps / dt, "cameras": 2}
 
 
+def bench_noslip(steps: int, rounds: int, task: str, robot: str) -> dict[int, list[float]]:
+    """State-only steps/s per no-slip iteration count (the scene's first, then 0), one entry per round."""
+    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+
+    env = JuicerAssemblyEnv(task=task, robot=robot, obs_type="state")
+    scene = env.options.noslip_iterations
+    if scene == 0:
+        raise SystemExit("the scene already runs without the no-slip pass: nothing to compare")
+    rates: dict[int, list[float]] = {scene: [], 0: []}
+    for _ in range(rounds):
+        for iterations in rates:
+            env.model.opt.noslip_iterations = iterations
+            obs, _ = env.reset(seed=0)
+            action = obs["agent_pos"]
+            env.step(action)
+            t = time.perf_counter()
+            for _ in range(steps):
+                env.step(action)
+            rates[iterations].append(steps / (time.perf_counter() - t))
+    env.close()
+    return rates
+
+
+def report_noslip(args) -> None:
+    rates = bench_noslip(args.steps, args.rounds, args.task, args.robot)
+    medians = {iterations: statistics.median(r) for iterations, r in rates.items()}
+    scene, off = next(iter(rates)), medians[0]
+    print(
+        f"{args.task} on {args.robot}, obs_type=state (no rendering), control at 30 fps; "
+        f"median of {args.rounds} alternating rounds of {args.steps} steps"
+    )
+    header = f"{'noslip_iterations':>17} | {'steps/s':>8} | {'rounds (steps/s)':<30} | ratio"
+    print(header)
+    print("-" * len(header))
+    for iterations, median in medians.items():
+        runs = " ".join(f"{r:.0f}" for r in rates[iterations])
+        label = f"{iterations} (scene)" if iterations == scene else "0 (off)"
+        print(f"{label:>17} | {median:>8.1f} | {runs:<30} | {median / off:.3f} of off")
+    print(f"the no-slip pass costs {1 - medians[scene] / off:.1%} of the step rate without it")
+
+
 def bench_aloha(python: str, size: int, steps: int) -> dict | None:
     out = subprocess.run(
         [python, "-c", ALOHA_SNIPPET, str(size), str(steps)],
@@ -96,12 +145,19 @@ def main() -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--sizes", type=int, nargs="+", default=[96, 224])
-    parser.add_argument("--steps", type=int, default=150)
+    parser.add_argument("--steps", type=int, default=None, help="timed steps (default 150; --noslip 2000)")
     parser.add_argument("--aloha-steps", type=int, default=20)
     parser.add_argument("--task", default="one_leg")
     parser.add_argument("--robot", default="so100")
     parser.add_argument("--aloha-python", default=None, help="python of a venv with gym-aloha installed")
+    parser.add_argument("--noslip", action="store_true", help="compare state-only steps/s without no-slip")
+    parser.add_argument("--rounds", type=int, default=5, help="--noslip: alternating rounds per setting")
     args = parser.parse_args()
+    if args.steps is None:
+        args.steps = 2000 if args.noslip else 150
+    if args.noslip:
+        report_noslip(args)
+        return
 
     print(f"{args.task} on {args.robot}, control at 30 fps, {os.environ['MUJOCO_GL']} rendering, no shadows")
     header = f"{'size':>5} | {'env':<22} | {'steps/s':>8} | {'camera frames/s':>15} | {'ratio':>22}"

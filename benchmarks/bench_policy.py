@@ -11,6 +11,9 @@ All encoders have their real size but random weights, built from configs, so not
 * `juicer_dp`: its defaults (colour jitter included) except for the crop, so that every policy sees full
   224 px images, plus a ViT-B/32-sized CLIP text tower; the task's embedding is cached after the
   warm-up, so the per-call language cost is a dictionary look-up and a 512 -> 128 projection.
+* `juicer_dp` variants, same weights' sizes: without language; with its default 90 % crop (random while
+  training, centred when planning a chunk); with that crop and `--policy.num_inference_steps=6` (its
+  training step is the crop row's, so only its chunk is timed).
 
 Usage: `python benchmarks/bench_policy.py --repeats 3`
 """
@@ -70,8 +73,9 @@ def make_batches(image_size: int, batch_size: int, tokens: dict | None) -> tuple
 class Subject:
     """A policy under test with its inputs and its optimiser (kept, so Adam's state is warm)."""
 
-    def __init__(self, name: str, policy, obs: dict, train: dict):
+    def __init__(self, name: str, policy, obs: dict, train: dict, time_train: bool = True):
         self.name, self.policy, self.obs, self.train = name, policy, obs, train
+        self.time_train = time_train
         self.optimizer = torch.optim.Adam(policy.get_optim_params(), lr=1e-4)
         self.chunk_times: list[float] = []
         self.train_times: list[float] = []
@@ -103,7 +107,7 @@ def measure(subjects: list[Subject], repeats: int, warmup: int) -> None:
             seconds = subject.time_chunk()
             if round_index >= warmup:
                 subject.chunk_times.append(seconds)
-        for subject in subjects:
+        for subject in (s for s in subjects if s.time_train):
             seconds = subject.time_train_step()
             if round_index >= warmup:
                 subject.train_times.append(seconds)
@@ -221,22 +225,31 @@ def main() -> None:
             )
 
         def juicer(**overrides):
-            # crop_ratio=1: the ResNets see full 224 px images, like diffusion's (juicer's default 0.9
-            # crop would make it faster than the baseline for the wrong reason).
+            # crop_ratio=1 unless overridden: the ResNets see full 224 px images, like diffusion's
+            # (juicer's default 0.9 crop would make it faster than the baseline for the wrong reason).
             fields = {"text_encoder": str(text_b32), "crop_ratio": 1.0, **SHARED, **overrides}
             return lambda: JuicerDPPolicy(
                 JuicerDPConfig(input_features=dict(inputs), output_features=dict(outputs), **fields)
             )
 
+        default_crop = JuicerDPConfig.__dataclass_fields__["crop_ratio"].default
+        crop = f"{default_crop:.0%} crop"
+        # name: (build, extra inputs, whether its training step is timed)
         builders = {
-            "diffusion": (diffusion, None),
-            "multi_task_dit": (multi_task_dit, tokens),
-            "juicer_dp": (juicer(), None),
-            "juicer_dp (use_language=false)": (juicer(use_language=False), None),
+            "diffusion": (diffusion, None, True),
+            "multi_task_dit": (multi_task_dit, tokens, True),
+            "juicer_dp": (juicer(), None, True),
+            "juicer_dp (use_language=false)": (juicer(use_language=False), None, True),
+            f"juicer_dp ({crop})": (juicer(crop_ratio=default_crop), None, True),
+            f"juicer_dp ({crop}, DDIM 6)": (
+                juicer(crop_ratio=default_crop, num_inference_steps=6),
+                None,
+                False,
+            ),
         }
         subjects = [
-            Subject(name, build(), *make_batches(size, args.batch_size, extra))
-            for name, (build, extra) in builders.items()
+            Subject(name, build(), *make_batches(size, args.batch_size, extra), time_train=timed)
+            for name, (build, extra, timed) in builders.items()
         ]
         load_before = os.getloadavg()[0]
         measure(subjects, args.repeats, args.warmup)
@@ -249,7 +262,7 @@ def main() -> None:
             "name": subject.name,
             "params": count(subject.policy),
             "chunk": statistics.median(subject.chunk_times),
-            "train": statistics.median(subject.train_times),
+            "train": statistics.median(subject.train_times) if subject.train_times else None,
         }
         text_encoder = getattr(subject.policy, "text_encoder", None)
         if isinstance(subject.policy, JuicerDPPolicy) and text_encoder is not None:
@@ -274,21 +287,31 @@ def report(rows: list[dict], args) -> None:
     print("-" * len(header))
     for row in rows:
         params = f"{row['params']:.1f}" + (f" +{row['frozen']:.0f} frz" if "frozen" in row else "")
+        if row["train"] is None:
+            train = f"{'(not timed)':>15} {'':>11} {'':>8}"
+        else:
+            train = (
+                f"{row['train']:>15.2f} {row['train'] / diffusion['train']:>11.2f} "
+                f"{row['train'] / mt_dit['train']:>8.2f}"
+            )
         print(
             f"{row['name']:32} {params:>16} {row['chunk'] * 1e3:>11.0f} {row['chunk'] / diffusion['chunk']:>11.2f} "
-            f"{row['chunk'] / mt_dit['chunk']:>8.2f} {row['train']:>15.2f} {row['train'] / diffusion['train']:>11.2f} "
-            f"{row['train'] / mt_dit['train']:>8.2f}"
+            f"{row['chunk'] / mt_dit['chunk']:>8.2f} {train}"
         )
     juicer = base["juicer_dp"]
     print("\njuicer_dp chunk breakdown (ms, per chunk):")
     for part, seconds in juicer["breakdown"].items():
         print(f"  {part:52} {seconds * 1e3:8.1f}")
     budget = SHARED["n_action_steps"] / FPS
-    verdict = "within" if juicer["chunk"] <= budget else "over"
-    print(
-        f"\nBudget at {FPS} fps with T_a={SHARED['n_action_steps']}: {budget * 1e3:.0f} ms per chunk; juicer_dp plans one in "
-        f"{juicer['chunk'] * 1e3:.0f} ms ({verdict} budget)."
-    )
+    print(f"\nBudget at {FPS} fps with T_a={SHARED['n_action_steps']}: {budget * 1e3:.0f} ms per chunk.")
+    variants = [row for row in rows if row["name"] == "juicer_dp" or "crop" in row["name"]]
+    for row in variants:
+        verdict = "within" if row["chunk"] <= budget else "over"
+        label = "full 224 px" if row is juicer else row["name"].removeprefix("juicer_dp ")
+        print(
+            f"  {label:24} {row['chunk'] * 1e3:5.0f} ms  ({row['chunk'] / juicer['chunk']:.2f} of full 224 px, "
+            f"{verdict} budget)"
+        )
     print(
         f"Targets: chunk <= 1.05x diffusion: {juicer['chunk'] / diffusion['chunk']:.2f}x; "
         f"<= 1.0x multi_task_dit: {juicer['chunk'] / mt_dit['chunk']:.2f}x; "
