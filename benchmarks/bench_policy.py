@@ -305,11 +305,12 @@ def report(rows: list[dict], args) -> None:
     budget = SHARED["n_action_steps"] / FPS
     print(f"\nBudget at {FPS} fps with T_a={SHARED['n_action_steps']}: {budget * 1e3:.0f} ms per chunk.")
     variants = [row for row in rows if row["name"] == "juicer_dp" or "crop" in row["name"]]
+    full = f"full {args.image_size} px"
     for row in variants:
         verdict = "within" if row["chunk"] <= budget else "over"
-        label = "full 224 px" if row is juicer else row["name"].removeprefix("juicer_dp ")
+        label = full if row is juicer else row["name"].removeprefix("juicer_dp (").removesuffix(")")
         print(
-            f"  {label:24} {row['chunk'] * 1e3:5.0f} ms  ({row['chunk'] / juicer['chunk']:.2f} of full 224 px, "
+            f"  juicer_dp, {label:20} {row['chunk'] * 1e3:5.0f} ms  ({row['chunk'] / juicer['chunk']:.2f} of {full}, "
             f"{verdict} budget)"
         )
     print(
