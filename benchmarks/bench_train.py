@@ -2,6 +2,8 @@
 
     .venv/bin/python benchmarks/bench_train.py --episodes 8 --steps 10 --rounds 3
 
+Two datasets of 8 x 205 frames each are recorded first; `--work_dir` keeps them for the next run.
+
 Two configurations, the README's:
 
 * `cpu`: `--config_path=configs/juicer_dp_cpu.json` on a state-only dataset (`obs_type=state`: joints,
@@ -18,7 +20,9 @@ DataLoader, accelerate's `prepare`, and `update_policy` for the step. The text e
 CLIP of ViT-B/32's text size (nothing is downloaded); each task's embedding is cached after its first
 batch, so its size hardly matters here.
 
-Per round and configuration, each after a warm-up step on a fresh iterator: the training loop with
+Per round and configuration, each on a fresh iterator after untimed warm-up batches (with workers: as
+many as they fetch ahead, `num_workers * prefetch_factor`, so that a full prefetch queue is not timed
+as loading speed): the training loop with
 `--num_workers=0` (loader ms per sample = `next(dataloader)` over the batch size: LeRobot's dataset
 `__getitem__` and collate; then the preprocessor; then `update_policy`: forward, backward, gradient
 clip, optimiser and scheduler step), the same loop with `--num_workers=2` (the loader's workers run
@@ -168,6 +172,11 @@ class Subject:
             accelerator=self.accelerator,
         )
 
+    def warmup(self, num_workers: int, warmup: int) -> int:
+        """Untimed batches on a fresh iterator: at least the batches its workers fetch ahead, so that the
+        timing starts from the loader's steady state, not from a full prefetch queue."""
+        return max(warmup, num_workers * (self.cfg.prefetch_factor or 0))
+
     def record(self, key: str, seconds: float) -> None:
         self.times.setdefault(key, []).append(seconds)
 
@@ -178,6 +187,7 @@ class Subject:
         from lerobot.utils.utils import cycle
 
         batches = cycle(self.loaders[num_workers])
+        warmup = self.warmup(num_workers, warmup)
         load = prep = update = 0.0
         start = None
         for step in range(warmup + steps):
@@ -213,7 +223,7 @@ class Subject:
         from lerobot.utils.utils import cycle
 
         stream = cycle(self.loaders[num_workers])
-        for _ in range(warmup):
+        for _ in range(self.warmup(num_workers, warmup)):
             next(stream)
         samples, start = 0, time.perf_counter()
         for _ in range(batches):
@@ -312,7 +322,7 @@ def main() -> None:
     parser.add_argument("--task", default="peg_in_hole")
     parser.add_argument("--robot", default="so100")
     parser.add_argument("--episodes", type=int, default=8, help="episodes per recorded dataset")
-    parser.add_argument("--frames_per_episode", type=int, default=150, help="expert steps (+5 settle frames)")
+    parser.add_argument("--frames_per_episode", type=int, default=200, help="expert steps (+5 settle frames)")
     parser.add_argument("--image_size", type=int, default=224, help="recorded camera size (square)")
     parser.add_argument("--batch_size", type=int, default=None, help="default: the config's")
     parser.add_argument("--steps", type=int, default=10, help="timed steps (or batches) per measurement")
@@ -341,9 +351,10 @@ def main() -> None:
         subjects = build_subjects(args, work)
         for subject in subjects:
             per_epoch = -(-subject.dataset.num_frames // subject.cfg.batch_size)
-            if args.warmup + args.steps > per_epoch:
+            needed = subject.warmup(max(WORKERS), args.warmup) + args.steps
+            if needed > per_epoch:
                 print(
-                    f"note: {subject.name}: {args.warmup + args.steps} batches per measurement but "
+                    f"note: {subject.name}: {needed} batches per measurement but "
                     f"{per_epoch} per epoch; epoch restarts fall inside the timing (record more frames)"
                 )
         load_before = os.getloadavg()[0]
