@@ -6,7 +6,7 @@ Two datasets of 8 x 205 frames each are recorded first; `--work_dir` keeps them 
 
 Two configurations, the README's:
 
-* `cpu`: `--config_path=configs/juicer_dp_cpu.json` on a state-only dataset (`obs_type=state`: joints,
+* `cpu`: `--config_path=$(juicer-config juicer_dp_cpu)` on a state-only dataset (`obs_type=state`: joints,
   part poses, no video);
 * `64 px, 2 cameras`: the same config plus `--policy.cameras=null --policy.resize_shape=[64,64]
   --policy.crop_ratio=0.875`, on a dataset with both cameras at `--image_size` (AV1 video, as
@@ -41,7 +41,6 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
 IMAGE_FLAGS = ["--policy.cameras=null", "--policy.resize_shape=[64,64]", "--policy.crop_ratio=0.875"]
 # name: (dataset recorded for it, lerobot-train flags added to the shared ones)
 CONFIGS = {
@@ -83,6 +82,19 @@ def record_dataset(root: Path, obs_type: str, args) -> Path:
         "bench_train",
     )
     return root
+
+
+def resolve_config(name_or_path: str) -> Path:
+    """A JSON file as given, else the shipped config of that name; one line naming the choices if neither."""
+    from lerobot_juicer.configs import config_path
+    from lerobot_juicer.errors import UserError
+
+    if Path(name_or_path).is_file():
+        return Path(name_or_path)
+    try:
+        return config_path(name_or_path)
+    except UserError as e:
+        raise SystemExit(f"--config: no such file, and {e}") from e
 
 
 def parse_train_config(argv: list[str]):
@@ -318,7 +330,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--config", type=Path, default=REPO_ROOT / "configs" / "juicer_dp_cpu.json")
+    parser.add_argument(
+        "--config", default="juicer_dp_cpu", help="a shipped config's name (juicer-config) or a JSON file"
+    )
     parser.add_argument("--task", default="peg_in_hole")
     parser.add_argument("--robot", default="so100")
     parser.add_argument("--episodes", type=int, default=8, help="episodes per recorded dataset")
@@ -332,8 +346,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
     parser.add_argument("--work_dir", type=Path, default=None, help="keep the datasets here (default: temp)")
     args = parser.parse_args()
-    if not args.config.is_file():
-        raise SystemExit(f"no training config at {args.config}; pass --config=<juicer_dp_cpu.json>")
+    args.config = resolve_config(args.config)
 
     import logging
 
