@@ -363,7 +363,7 @@ def main() -> None:
         work.mkdir(parents=True, exist_ok=True)
         subjects = build_subjects(args, work)
         for subject in subjects:
-            per_epoch = -(-subject.dataset.num_frames // subject.cfg.batch_size)
+            per_epoch = len(subject.loaders[0])  # batches: sampled frames (drop_n_last_frames) / batch
             needed = subject.warmup(max(WORKERS), args.warmup) + args.steps
             if needed > per_epoch:
                 print(
