@@ -294,8 +294,7 @@ def report(subjects: list[Subject], args) -> None:
     )
     for subject in subjects:
         ds, config = subject.dataset, subject.cfg.policy
-        cameras = [key.rsplit(".", 1)[-1] for key in config.image_features]
-        images = f", resize {config.resize_shape}, crop {config.crop_ratio}" if cameras else ""
+        images = f", resize {config.resize_shape}, crop {config.crop_ratio}" if config.image_features else ""
         print(
             f"  {subject.name}: {ds.num_episodes} episodes, {ds.num_frames} frames, dataset cameras "
             f"{len(ds.meta.camera_keys)}; policy inputs {sorted(config.input_features)}{images}"
@@ -344,7 +343,12 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--device", default="cpu", help="--policy.device (cpu or cuda)")
     parser.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
-    parser.add_argument("--work_dir", type=Path, default=None, help="keep the datasets here (default: temp)")
+    parser.add_argument(
+        "--work_dir",
+        type=Path,
+        default=None,
+        help="keep the datasets here; ones already there are reused as they are (default: temp)",
+    )
     args = parser.parse_args()
     args.config = resolve_config(args.config)
 
