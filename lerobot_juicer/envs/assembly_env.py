@@ -43,6 +43,13 @@ class ObsType(StrEnum):
     ALL = "pixels_agent_pos_environment_state"
 
 
+def _positive_size(size, what: str) -> tuple[int, int]:
+    height, width = (int(v) for v in size)
+    if height <= 0 or width <= 0:
+        raise ValueError(f"{what} must be positive (height, width), got {tuple(size)}")
+    return height, width
+
+
 def _choice(enum: type[StrEnum], value: str, what: str) -> StrEnum:
     try:
         return enum(value)
@@ -62,6 +69,7 @@ class JuicerAssemblyEnv(gym.Env):
         action_space: str = "joint",
         obs_type: str = "pixels_agent_pos",
         image_size: tuple[int, int] = (224, 224),
+        visualization_size: tuple[int, int] = (224, 224),
         fps: int = 30,
         randomness: str = "low",
         clearance: float = 0.0015,
@@ -85,6 +93,8 @@ class JuicerAssemblyEnv(gym.Env):
             robot_model=robot_model,
         )
         self.render_mode = render_mode
+        # (height, width) of `render()`: the frames of lerobot-eval's videos, whatever the observations' size.
+        self.visualization_size = _positive_size(visualization_size, "visualization_size")
         self.terminate_on_success = terminate_on_success
         self.metadata = {**self.metadata, "render_fps": fps}
         self.task = self.task_impl.name
@@ -104,7 +114,8 @@ class JuicerAssemblyEnv(gym.Env):
             "front": self.model.camera("front").id,
             "wrist": self.model.camera(ROBOT_PREFIX + "wrist").id,
         }
-        self._renderer: mujoco.Renderer | None = None  # created on first render, in the process that renders
+        # One renderer per image size, created on first use in the process that renders.
+        self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
         self._part_geoms = {  # part name -> its geoms, for the layout's clearance check
             p.name: np.flatnonzero(self.model.geom_bodyid == self.model.body(PART_PREFIX + p.name).id)
             for p in self.task_impl.parts
@@ -187,12 +198,12 @@ class JuicerAssemblyEnv(gym.Env):
         return self._observation(), float(info["is_success"]), terminated, False, info
 
     def render(self) -> np.ndarray:
-        return self.render_camera("front")
+        return self.render_camera("front", self.visualization_size)
 
     def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        for renderer in self._renderers.values():
+            renderer.close()
+        self._renderers.clear()
 
     # ------------------------------------------------------------------ state API
     @property
@@ -217,24 +228,32 @@ class JuicerAssemblyEnv(gym.Env):
         self._failure = None
         mujoco.mj_forward(self.model, self.data)
 
-    def render_state(self, state: np.ndarray, cameras: tuple[str, ...] = CAMERAS) -> dict[str, np.ndarray]:
-        """Images of a stored state, leaving the running simulation untouched."""
+    def render_state(
+        self,
+        state: np.ndarray,
+        cameras: tuple[str, ...] = CAMERAS,
+        size: tuple[int, int] | None = None,
+    ) -> dict[str, np.ndarray]:
+        """Images of a stored state (at `size`, default the observations' size), leaving the running
+        simulation untouched."""
         saved = self.get_state()
         try:
             self.set_state(state)
-            return {c: self.render_camera(c) for c in cameras}
+            return {c: self.render_camera(c, size) for c in cameras}
         finally:
             self.set_state(saved)
 
     # ------------------------------------------------------------------ helpers
-    def render_camera(self, camera: str) -> np.ndarray:
+    def render_camera(self, camera: str, size: tuple[int, int] | None = None) -> np.ndarray:
+        """One camera's RGB image (uint8 HWC) at `size` (height, width), default the observations' size."""
         if camera not in self._camera_ids:
             raise ValueError(f"unknown camera {camera!r}; choose one of: {', '.join(self._camera_ids)}")
-        if self._renderer is None:
-            h, w = self.options.image_size
-            self._renderer = mujoco.Renderer(self.model, h, w)
-        self._renderer.update_scene(self.data, self._camera_ids[camera])
-        return self._renderer.render()
+        size = self.options.image_size if size is None else _positive_size(size, "image size")
+        renderer = self._renderers.get(size)
+        if renderer is None:
+            renderer = self._renderers[size] = mujoco.Renderer(self.model, *size)
+        renderer.update_scene(self.data, self._camera_ids[camera])
+        return renderer.render()
 
     def joint_positions(self) -> np.ndarray:
         """Current joint positions in real units (what `agent_pos` reports)."""

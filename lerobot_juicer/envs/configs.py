@@ -49,6 +49,10 @@ class JuicerAssemblyEnvConfig(EnvConfig):
     # Camera image size; both cameras share it (LeRobot's diffusion needs equal shapes).
     observation_height: int = 224
     observation_width: int = 224
+    # Size of `render()`, the frames of lerobot-eval's videos (as LeRobot's pusht/aloha envs), apart from
+    # the observations: a state-only or 64 px policy's rollouts are still shown at this size.
+    visualization_height: int = 224
+    visualization_width: int = 224
     # Initial-state randomness of the parts: low, med or high.
     randomness: str = "low"
     # Total clearance between a part and its socket, metres (1–2 mm is tight).
@@ -78,6 +82,8 @@ class JuicerAssemblyEnvConfig(EnvConfig):
             raise ValueError(f"unknown obs_type {self.obs_type!r}; choose one of: {', '.join(OBS_TYPES)}")
         if self.observation_height <= 0 or self.observation_width <= 0:
             raise ValueError("observation_height and observation_width must be positive")
+        if self.visualization_height <= 0 or self.visualization_width <= 0:
+            raise ValueError("visualization_height and visualization_width must be positive")
         n_action = len(robot.motor_names) if self.action_space == "joint" else len(EE_ACTION_NAMES)
         self.features = {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(n_action,)),
@@ -116,6 +122,7 @@ class JuicerAssemblyEnvConfig(EnvConfig):
             "action_space": self.action_space,
             "obs_type": self.obs_type,
             "image_size": (self.observation_height, self.observation_width),
+            "visualization_size": (self.visualization_height, self.visualization_width),
             "fps": self.fps,
             "randomness": self.randomness,
             "clearance": self.clearance,

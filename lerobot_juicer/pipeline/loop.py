@@ -307,6 +307,8 @@ def _train(ctx: Context, name: str, dataset: str, steps: int, init_from: str | N
 
 
 def _evaluate(ctx: Context, name: str, train_stage: str) -> dict:
+    from lerobot_juicer.pipeline.report import VIDEO_SIZE
+
     policy = ctx.state[train_stage]["checkpoint"]
     out = ctx.path(name)
     if out.exists():
@@ -322,6 +324,9 @@ def _evaluate(ctx: Context, name: str, train_stage: str) -> dict:
         f"--env.obs_type={env.obs_type}",
         f"--env.observation_height={env.observation_height}",
         f"--env.observation_width={env.observation_width}",
+        # The report's videos: the env renders them at this size, whatever the observations' size.
+        f"--env.visualization_height={VIDEO_SIZE}",
+        f"--env.visualization_width={VIDEO_SIZE}",
         f"--eval.n_episodes={n}",
         f"--eval.batch_size={min(n, 5)}",
         "--eval.use_async_envs=false",
@@ -361,7 +366,8 @@ def stage_harvest(ctx: Context) -> dict:
 def stage_report(ctx: Context) -> dict:
     from lerobot_juicer.pipeline.report import write_report
 
-    return {"report": str(write_report(ctx.out, ctx.state, asdict(ctx.cfg), asdict(ctx.sizes)))}
+    datasets = {name: _dataset(ctx, name) for name in ("demos", "augmented", "rollouts")}
+    return {"report": str(write_report(ctx.out, ctx.state, asdict(ctx.cfg), asdict(ctx.sizes), datasets))}
 
 
 STAGES: list[tuple[str, Callable[[Context], dict]]] = [

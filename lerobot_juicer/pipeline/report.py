@@ -1,11 +1,20 @@
-"""The pipeline's report: one Markdown page with PNG plots and a few rollout videos, for people who
-would rather look than read logs."""
+"""The pipeline's report: one Markdown page with PNG plots, a contact sheet of each generated dataset
+and a few rollout videos, for people who would rather look than read logs.
+
+Contact sheets come from `DatasetPictures`: the quick pipeline's datasets are state-only, so their
+frames are rendered from `sim_state`. The rollout videos are lerobot-eval's, drawn by the env's
+`render()` at its visualization size (the pipeline asks for `VIDEO_SIZE`), not at the observations'.
+"""
 
 from __future__ import annotations
 
 import json
 import shutil
 from pathlib import Path
+
+VIDEO_SIZE = 224  # px, side of the rollout videos lerobot-eval writes for the report
+# Datasets shown as contact sheets, in the order of the loop, with what one episode of each is.
+SHEETS = [("demos", "a demonstration"), ("augmented", "an augmented episode"), ("rollouts", "a kept rollout")]
 
 
 def _plot_success(state: dict, path: Path) -> None:
@@ -50,11 +59,41 @@ def _plot_composition(state: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def write_report(out: Path, state: dict, config: dict, sizes: dict) -> Path:
+def _contact_sheets(datasets: dict[str, tuple[str, Path]], report_dir: Path) -> list[str]:
+    """A contact sheet of the first episode of each dataset that exists; Markdown lines showing them."""
+    from lerobot_juicer.datagen.annotation.flags import load_dataset
+    from lerobot_juicer.datagen.dataset.pictures import save_contact_sheet
+
+    lines = []
+    for name, what in SHEETS:
+        if name not in datasets or not (Path(datasets[name][1]) / "meta" / "info.json").exists():
+            continue
+        dataset = load_dataset(*datasets[name])
+        if dataset.num_episodes == 0:
+            continue
+        save_contact_sheet(dataset, report_dir / f"{name}.png")
+        origin = "rendered from sim_state" if not dataset.meta.camera_keys else "recorded cameras"
+        lines += [f"{what.capitalize()} ({name}, episode 0; {origin}):", "", f"![{name}]({name}.png)", ""]
+    return lines
+
+
+def _video_size(path: Path) -> str:
+    import av
+
+    with av.open(str(path)) as container:
+        stream = container.streams.video[0]
+        return f"{stream.codec_context.width}×{stream.codec_context.height} px"
+
+
+def write_report(
+    out: Path, state: dict, config: dict, sizes: dict, datasets: dict[str, tuple[str, Path]] | None = None
+) -> Path:
+    """Write `<out>/report/report.md`; `datasets` maps a stage's dataset name to (repo_id, root)."""
     report_dir = Path(out) / "report"
     report_dir.mkdir(exist_ok=True)
     _plot_success(state, report_dir / "success.png")
     _plot_composition(state, report_dir / "composition.png")
+    sheets = _contact_sheets(datasets or {}, report_dir)
     videos = []
     for i, video in enumerate(state.get("eval_2", {}).get("videos", [])):
         dst = report_dir / f"rollout_{i}.mp4"
@@ -89,8 +128,11 @@ def write_report(out: Path, state: dict, config: dict, sizes: dict) -> Path:
         "![success per stage](success.png) ![data composition](composition.png)",
         "",
     ]
+    lines += sheets
     if videos:
-        lines += ["Rollouts of the final policy:", ""] + [f"- [{v}]({v})" for v in videos] + [""]
+        size = _video_size(report_dir / videos[0])
+        lines += [f"Rollouts of the final policy (lerobot-eval, {size}):", ""]
+        lines += [f"- [{v}]({v})" for v in videos] + [""]
     lines += [
         "## Settings",
         "",

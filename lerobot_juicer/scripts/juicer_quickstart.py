@@ -12,7 +12,6 @@ import logging
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 from lerobot.configs import parser
 
 from lerobot_juicer.scripts.parsing import run_command
@@ -39,6 +38,7 @@ def run(cfg: QuickstartConfig) -> dict:
 
     from lerobot_juicer.datagen.dataset.config import DatasetConfig, GenerationConfig
     from lerobot_juicer.datagen.dataset.generate import generate
+    from lerobot_juicer.datagen.dataset.pictures import save_contact_sheet
     from lerobot_juicer.datagen.experts.peg_waypoints import PegWaypointFactory
     from lerobot_juicer.datagen.recording.producers import ExpertProducer
     from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
@@ -68,7 +68,8 @@ def run(cfg: QuickstartConfig) -> dict:
         generator="quickstart (scripted peg-in-hole)",
     )
     reloaded = LeRobotDataset(cfg.repo_id, root=root)
-    _contact_sheet(reloaded, cfg.output_dir / "contact_sheet.png")
+    # Front over wrist camera at six moments of the first episode, decoded back from the dataset's videos.
+    save_contact_sheet(reloaded, cfg.output_dir / "contact_sheet.png")
     return {
         "episodes": reloaded.num_episodes,
         "frames": reloaded.num_frames,
@@ -78,19 +79,6 @@ def run(cfg: QuickstartConfig) -> dict:
         "dataset": str(root),
         "videos": sorted(str(p.relative_to(root)) for p in root.rglob("*.mp4")),
     }
-
-
-def _contact_sheet(dataset, path: Path, n: int = 6) -> None:
-    """Front over wrist camera at `n` moments of the first episode, decoded back from the dataset's videos."""
-    from PIL import Image
-
-    length = int(dataset.meta.episodes["length"][0])
-    columns = []
-    for i in np.linspace(0, length - 1, n).astype(int):
-        frame = dataset[int(i)]
-        images = [frame[f"observation.images.{c}"].permute(1, 2, 0).numpy() for c in ("front", "wrist")]
-        columns.append((np.concatenate(images, axis=0) * 255).round().astype(np.uint8))
-    Image.fromarray(np.concatenate(columns, axis=1)).save(path)
 
 
 @parser.wrap()

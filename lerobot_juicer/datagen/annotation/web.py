@@ -5,7 +5,8 @@ The JSON API the page in `static/` talks to:
 
     GET  /api/episodes                  lengths and saved marks of every episode, camera names
     GET  /api/proposals                 automatic proposals (computed on first request: needs the sim)
-    GET  /api/frame?episode=E&frame=F   the cameras of one frame side by side, JPEG
+    GET  /api/frame?episode=E&frame=F   the cameras of one frame side by side, JPEG (a state-only
+                                        dataset's frames are rendered from `sim_state`)
     POST /api/save {"marks": {E: [F]}}  replaces the dataset's flags (`write_bottlenecks`)
 
 Everything that touches the dataset goes through one `AnnotationSession`, whose lock serialises video
@@ -29,6 +30,7 @@ from urllib.parse import parse_qs, urlsplit
 import numpy as np
 
 from lerobot_juicer.datagen.annotation.flags import read_bottlenecks, write_bottlenecks
+from lerobot_juicer.datagen.dataset.pictures import DatasetPictures, tile
 
 logger = logging.getLogger(__name__)
 
@@ -57,6 +59,7 @@ class AnnotationSession:
 
     def __init__(self, dataset, propose: Callable[[object], dict[int, list[int]]] | None = None):
         self.dataset = dataset
+        self.pictures = DatasetPictures(dataset)
         self.token = secrets.token_hex(4)  # in frame URLs, so the browser never shows another run's images
         self._propose = propose
         self._proposals: dict[int, list[int]] | None = None
@@ -74,7 +77,8 @@ class AnnotationSession:
                 "repo_id": self.dataset.repo_id,
                 "root": str(self.dataset.root),
                 "fps": meta.fps,
-                "cameras": [key.rsplit(".", 1)[-1] for key in meta.camera_keys],
+                "cameras": self.pictures.cameras,
+                "rendered": self.pictures.rendered,
                 "token": self.token,
                 "episodes": [
                     {
@@ -108,10 +112,7 @@ class AnnotationSession:
             if key in self._frames:
                 self._frames.move_to_end(key)
                 return self._frames[key]
-            index = self._global_index(episode, frame)
-            item = self.dataset[index]
-            images = [_to_uint8_hwc(item[cam]) for cam in self.dataset.meta.camera_keys]
-            data = _encode_side_by_side(images)
+            data = _encode_jpeg(tile(self.pictures.images(self._global_index(episode, frame)), axis=1))
             self._frames[key] = data
             if len(self._frames) > FRAME_CACHE_SIZE:
                 self._frames.popitem(last=False)
@@ -121,11 +122,17 @@ class AnnotationSession:
         with self._lock:
             try:
                 self.dataset = write_bottlenecks(self.dataset, marks)
+                self.pictures.dataset = self.dataset
             except ValueError as e:  # frames or episodes outside the dataset
                 raise RequestError(HTTPStatus.BAD_REQUEST, str(e)) from e
             saved = read_bottlenecks(self.dataset)
         logger.info("saved %d bottleneck marks in %d episodes", sum(map(len, saved.values())), len(saved))
         return saved
+
+    def close(self) -> None:
+        """Frees the renderer of a state-only dataset's frames."""
+        with self._lock:
+            self.pictures.close()
 
     def _global_index(self, episode: int, frame: int) -> int:
         episodes = self.dataset.meta.episodes
@@ -141,21 +148,12 @@ class AnnotationSession:
         return int(row["dataset_from_index"]) + frame
 
 
-def _to_uint8_hwc(image) -> np.ndarray:
-    """LeRobot's CHW float image in [0, 1] → HWC uint8 RGB (grey cameras repeated to three channels)."""
-    array = np.asarray(image, dtype=np.float32)
-    array = np.clip(np.round(array * 255.0), 0, 255).astype(np.uint8).transpose(1, 2, 0)
-    return np.repeat(array, 3, axis=2) if array.shape[2] == 1 else array[..., :3]
-
-
-def _encode_side_by_side(images: list[np.ndarray]) -> bytes:
-    """One JPEG of all cameras in a row (bottom-padded to the tallest), so a step is one request."""
+def _encode_jpeg(image: np.ndarray) -> bytes:
+    """One JPEG of all cameras in a row, so a step is one request."""
     from PIL import Image
 
-    height = max(im.shape[0] for im in images)
-    padded = [np.pad(im, ((0, height - im.shape[0]), (0, 0), (0, 0))) for im in images]
     buffer = io.BytesIO()
-    Image.fromarray(np.concatenate(padded, axis=1)).save(buffer, format="JPEG", quality=JPEG_QUALITY)
+    Image.fromarray(image).save(buffer, format="JPEG", quality=JPEG_QUALITY)
     return buffer.getvalue()
 
 
@@ -267,6 +265,10 @@ class AnnotateServer(ThreadingHTTPServer):
         super().__init__((host, port), AnnotateHandler)
         self.session = session
         self.allowed_hosts = {"127.0.0.1", "localhost", "::1", host}
+
+    def server_close(self) -> None:
+        super().server_close()
+        self.session.close()
 
     @property
     def url(self) -> str:

@@ -3,9 +3,14 @@
 For each output episode: reset the simulation to a bottleneck state of a demonstration, move the end
 effector away along an interpolated path (linear in position, slerp in rotation) through IK, reverse
 the executed actions into a correction, then — from the perturbed state — execute the correction and
-the demonstration's remaining actions up to a check point. The candidate is kept only if every part
-is where the demonstration had it at the check point (within ε): perturbations that knock a part or
-drop the grasp are discarded and counted by reason.
+the rest of the demonstration, to its end. The candidate is kept only if every part is where the
+demonstration had it at a check point shortly after the bottleneck and at the end (within ε):
+perturbations that knock a part or drop the grasp are discarded and counted by reason.
+
+Replaying to the end makes the corrective frames reach the loss: LeRobot's training sampler starts no
+sample in an episode's last `drop_n_last_frames` frames (horizon - n_action_steps - n_obs_steps + 1,
+24 for juicer_dp's defaults), so the correction is followed by at least `min_replay` frames — the last
+demonstrated action held, as the recorder's settle frames do, where the demonstration ends sooner.
 
     juicer-augment --input.root=outputs/demos --dataset.num_episodes=100 --dataset.repo_id=me/one_leg_aug
 """
@@ -49,6 +54,9 @@ class PerturbationConfig:
     max_step: float = 0.003
     # Check point: this many steps after the demonstration's next gripper change past the bottleneck.
     check_steps: int = 10
+    # Frames that follow the correction, at least (the demonstration from the bottleneck on, then its last
+    # action held). At least the policy's horizon, so that every corrective frame starts training samples.
+    min_replay: int = 32
     # Gripper command change (0–100 units) that counts as a gripper change.
     gripper_change: float = 10.0
     # Acceptance ε: every part within this distance (m) and angle (deg) of the demonstration's state.
@@ -89,6 +97,13 @@ def check_point(gripper: np.ndarray, bottleneck: int, cfg: PerturbationConfig) -
     changed = np.flatnonzero(np.abs(gripper[bottleneck:] - gripper[bottleneck]) > cfg.gripper_change)
     end = len(gripper) - 1
     return end if changed.size == 0 else min(end, bottleneck + int(changed[0]) + cfg.check_steps)
+
+
+def replay_frames(length: int, bottleneck: int, min_replay: int) -> list[int]:
+    """Demonstration frames replayed after the correction: the bottleneck to the end, then the last frame
+    repeated (its action held) until there are `min_replay`."""
+    frames = list(range(bottleneck, length))
+    return frames + [length - 1] * max(0, min_replay - len(frames))
 
 
 def parts_match(env, demo_state: np.ndarray, cfg: PerturbationConfig) -> tuple[bool, str]:
@@ -184,13 +199,23 @@ class AugmentSource:
         )  # what the arm was tracking at the bottleneck
         executed = self._move_away(env, perturbation, held_target)
         obs = env._observation()
-        # Back through the executed waypoints to the bottleneck's target, then the demonstration from b on.
+        # Back through the executed waypoints to the bottleneck's target, then the demonstration from b on;
+        # the bottleneck flag marks where the correction hands over to the demonstration.
         correction = [*executed[-2::-1], held_target]
-        check = check_point(actions[:, -1], b, self.cfg)
+        replay = replay_frames(len(actions), b, self.cfg.min_replay)
         plan = [(a, self._recorded(env, a), b, 0) for a in correction]
-        plan += [(self._joint_target(env, actions[t]), actions[t], t, int(t == b)) for t in range(b, check)]
+        plan += [
+            (self._joint_target(env, actions[t]), actions[t], t, int(i == 0)) for i, t in enumerate(replay)
+        ]
+        # Before the plan step that replays the check point's frame, the parts must be where they were then.
+        check = check_point(actions[:, -1], b, self.cfg)
+        check_at = len(correction) + check - b
         frames: list[Frame] = []
-        for joint_target, recorded, src_frame, at_bottleneck in plan:
+        for i, (joint_target, recorded, src_frame, at_bottleneck) in enumerate(plan):
+            if i == check_at:
+                ok, reason = parts_match(env, states[check], self.cfg)
+                if not ok:
+                    return self._episode(frames, False, seed, ep, b, perturbation, reason)
             frames.append(
                 Frame(
                     obs,
@@ -203,8 +228,8 @@ class AugmentSource:
             obs, _, _, _, info = env.step(joint_target)
             if "failure_reason" in info:
                 return self._episode(frames, False, seed, ep, b, perturbation, "simulation unstable")
-        ok, reason = parts_match(env, states[check], self.cfg)
-        return self._episode(frames, ok, seed, ep, b, perturbation, reason)
+        ok, reason = parts_match(env, states[-1], self.cfg)
+        return self._episode(frames, ok, seed, ep, b, perturbation, reason and f"{reason} at the end")
 
     def _move_away(self, env, perturbation: Perturbation, held_target: np.ndarray) -> list[np.ndarray]:
         """Drive the tcp to the perturbed pose in small interpolated steps; return the joint targets used."""

@@ -235,7 +235,9 @@ async function start() {
     state.saved = new Map(info.episodes.map((e) => [e.index, new Set(e.marks)]));
     state.marks = copySets(state.saved);
     $("dataset").textContent = `${info.repo_id} · ${info.root}`;
-    $("cameras").textContent = info.cameras.join("  |  ");
+    // A state-only dataset has no recorded images: the server renders its `sim_state`.
+    const origin = info.rendered ? "  (rendered from sim_state: no cameras were recorded)" : "";
+    $("cameras").textContent = info.cameras.join("  |  ") + origin;
     const wanted = Number(new URLSearchParams(location.search).get("episode") || 0);
     state.pos = Math.max(0, state.episodes.findIndex((e) => e.index === wanted));
     say("ready");
