@@ -69,6 +69,27 @@ def hold_dataset(tmp_path_factory):
     return root
 
 
+@pytest.fixture(scope="module")
+def state_only_dataset(tmp_path_factory):
+    """What the main job records: no cameras, only joints, part poses and `sim_state`."""
+    root = tmp_path_factory.mktemp("state_only") / "ds"
+    env_cfg = JuicerAssemblyEnvConfig(task="peg_in_hole", obs_type="state")
+    generate(
+        GenerationConfig(
+            dataset=DatasetConfig(repo_id="test/annotate", root=root, num_episodes=1),
+            keep_failures=True,
+            max_attempts=1,
+        ),
+        env_cfg.generation_kwargs(),
+        env_cfg.dataset_features(),
+        env_cfg.fps,
+        "so100_follower",
+        ExpertProducer(HoldPoseFactory(HOLD_STEPS)),
+        generator="test",
+    )
+    return root
+
+
 @pytest.fixture
 def hold_root(hold_dataset, tmp_path):
     """A private copy: saving rewrites the dataset folder."""
@@ -249,6 +270,29 @@ def test_api_lists_serves_frames_saves_and_rejects_bad_requests(hold_root):
     assert _flags(hold_root) == {1: [2, 7]}
 
 
+def test_api_renders_a_state_only_dataset_from_its_sim_state(state_only_dataset):
+    from PIL import Image
+
+    from lerobot_juicer.datagen.dataset.pictures import RENDER_SIZE
+    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+
+    assert LeRobotDataset("test/annotate", root=state_only_dataset).meta.camera_keys == []
+    with serving(state_only_dataset) as server:
+        info = json.loads(_request(server.url + "api/episodes")[2])
+        assert info["cameras"] == ["front", "wrist"] and info["rendered"] is True
+        status, kind, body = _request(server.url + "api/frame?episode=0&frame=12")
+    assert (status, kind) == (200, "image/jpeg")
+    image = np.asarray(Image.open(io.BytesIO(body)).convert("RGB"), dtype=np.float64)
+    assert image.shape == (RENDER_SIZE, 2 * RENDER_SIZE, 3) and image.std() > 20  # a scene, not a blank
+    # The recorded state, as a fresh env of the public config draws it: front | wrist, same frame.
+    state = LeRobotDataset("test/annotate", root=state_only_dataset)[12]["sim_state"].numpy()
+    env = JuicerAssemblyEnv(**JuicerAssemblyEnvConfig(task="peg_in_hole", obs_type="state").sim_kwargs())
+    env.reset(seed=0)
+    views = env.render_state(state.astype(np.float64), size=(RENDER_SIZE, RENDER_SIZE))
+    expected = np.concatenate([views["front"], views["wrist"]], axis=1).astype(np.float64)
+    assert np.abs(image - expected).mean() < 4  # JPEG error only
+
+
 # --- the page, in headless Chromium -------------------------------------------------------------------
 
 
@@ -366,6 +410,31 @@ def test_page_shows_proposals_apart_from_marks_and_accepts_one(browser, peg_root
         page.save()
     close = _gripper_close_starts(peg_root)[1]
     assert _flags(peg_root) == {1: [proposals[0]]} and close - 5 <= proposals[0] < close
+
+
+def test_page_shows_a_picture_of_a_state_only_dataset(browser, state_only_dataset, tmp_path):
+    root = shutil.copytree(state_only_dataset, tmp_path / "state_only")
+    with serving(root) as server:
+        page = Page(browser, server.url)
+        page.at(0, 0)
+        page.until(lambda: browser.execute_script("return document.getElementById('frame').naturalWidth") > 0)
+        # The picture's pixels, read back through a canvas (same origin): a rendered scene, not one colour.
+        spread = browser.execute_script(
+            """
+            const img = document.getElementById('frame');
+            const canvas = document.createElement('canvas');
+            canvas.width = img.naturalWidth; canvas.height = img.naturalHeight;
+            const ctx = canvas.getContext('2d');
+            ctx.drawImage(img, 0, 0);
+            const px = ctx.getImageData(0, 0, canvas.width, canvas.height).data;
+            let lo = 255, hi = 0;
+            for (let i = 0; i < px.length; i += 4) { lo = Math.min(lo, px[i]); hi = Math.max(hi, px[i]); }
+            return [img.naturalWidth, img.naturalHeight, hi - lo];
+            """
+        )
+        assert spread[0] == 2 * spread[1] and spread[2] > 100, spread  # front | wrist, with contrast
+        assert "could not be loaded" not in page.text("message")
+        assert "rendered from sim_state" in page.text("cameras")
 
 
 def test_page_shows_saved_marks_and_edits_them_again(browser, hold_root):

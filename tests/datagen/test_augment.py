@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 from lerobot.datasets.aggregate import aggregate_datasets
@@ -9,7 +11,13 @@ from lerobot_juicer.datagen.annotation.flags import (
     read_bottlenecks,
     write_bottlenecks,
 )
-from lerobot_juicer.datagen.augmentation.augment import AugmentConfig, Perturbation, PerturbationConfig, run
+from lerobot_juicer.datagen.augmentation.augment import (
+    AugmentConfig,
+    Perturbation,
+    PerturbationConfig,
+    replay_frames,
+    run,
+)
 from lerobot_juicer.datagen.dataset.config import DatasetConfig, DatasetRef
 from lerobot_juicer.datagen.dataset.env_sidecar import env_from_dataset
 
@@ -58,6 +66,58 @@ def test_augmented_episode_starts_perturbed_and_matches_the_source_at_the_check_
     last = int(ep0["dataset_to_index"][0]) - 1
     flags = [int(aug[i][BOTTLENECK].item()) for i in range(int(ep0["dataset_from_index"][0]), last + 1)]
     assert sum(flags) == 1
+
+
+def _paper_drop_n_last_frames() -> int:
+    """What lerobot-train gives its sampler for the shipped paper config (`cfg.policy.drop_n_last_frames`)."""
+    import draccus
+    from lerobot.configs.train import TrainPipelineConfig
+
+    import lerobot_juicer.policies.juicer_dp.configuration_juicer_dp  # noqa: F401  (registers juicer_dp)
+
+    path = Path(__file__).resolve().parents[2] / "configs" / "juicer_dp_paper.json"
+    with draccus.config_type("json"):
+        cfg = draccus.parse(TrainPipelineConfig, str(path), args=["--dataset.repo_id=local/any"])
+    return cfg.policy.drop_n_last_frames
+
+
+def test_every_corrective_frame_starts_training_samples_with_the_paper_config(annotated_peg_demos, tmp_path):
+    from lerobot.datasets import EpisodeAwareSampler
+
+    drop = _paper_drop_n_last_frames()
+    assert drop == 24  # horizon 32 - 8 action steps - 1 observation step + 1
+    # Four candidates: each (episode, bottleneck) pair of the two demonstrations once, grasp and insertion.
+    report = _augment(annotated_peg_demos, tmp_path / "aug", n=4)
+    assert report.successes >= 1, report.failure_reasons
+    aug = LeRobotDataset("local/juicer_augmented", root=tmp_path / "aug")
+    src = load_dataset("local/peg_demos", annotated_peg_demos)
+    episodes = aug.meta.episodes
+    sampler = EpisodeAwareSampler(
+        episodes["dataset_from_index"], episodes["dataset_to_index"], drop_n_last_frames=drop
+    )
+    sampled = np.asarray(sampler.indices)
+    table = aug.hf_dataset.select_columns(["index", "source_episode", "source_frame", "action", BOTTLENECK])
+    table = table.with_format("numpy")[:]
+    src_actions = np.asarray(src.hf_dataset.select_columns(["action"]).with_format("numpy")[:]["action"])
+    for ep in range(aug.num_episodes):
+        rows = np.arange(int(episodes["dataset_from_index"][ep]), int(episodes["dataset_to_index"][ep]))
+        handover = int(np.flatnonzero(table[BOTTLENECK][rows].reshape(-1))[0])
+        corrective = table["index"][rows[:handover]]
+        samples = np.isin(sampled, table["index"][rows]).sum()
+        assert len(corrective) > 0 and samples >= len(corrective), (ep, samples, len(corrective))
+        assert np.isin(corrective, sampled).all()  # each corrective frame is some sample's observation
+        # After the handover the demonstration is replayed to its end.
+        source_ep, b = int(table["source_episode"][rows[0]]), int(table["source_frame"][rows[handover]])
+        first, last = (
+            int(src.meta.episodes[k][source_ep]) for k in ("dataset_from_index", "dataset_to_index")
+        )
+        replayed = table["action"][rows[handover : handover + last - first - b]]
+        np.testing.assert_allclose(replayed, src_actions[first + b : last], atol=1e-5)
+
+
+def test_a_demonstration_that_ends_soon_after_the_bottleneck_has_its_last_action_held():
+    assert replay_frames(length=40, bottleneck=10, min_replay=5) == list(range(10, 40))
+    assert replay_frames(length=40, bottleneck=37, min_replay=5) == [37, 38, 39, 39, 39]
 
 
 def test_a_perturbation_that_knocks_a_part_is_rejected(annotated_peg_demos, tmp_path):
