@@ -100,12 +100,14 @@ def write_report(
         shutil.copy2(video, dst)
         videos.append(dst.name)
 
+    env = config["env"]
+
     def get(stage, key, fmt="{}"):
         value = state.get(stage, {}).get(key)
         return "–" if value is None else fmt.format(value)
 
     lines = [
-        f"# JUICER pipeline: {config['task']} on {config['robot']} ({config['preset']} preset)",
+        f"# JUICER pipeline: {env['task']} on {env['robot']} ({config['preset']} preset)",
         "",
         "| stage | result | seconds |",
         "|---|---|---|",

@@ -1,5 +1,3 @@
-from pathlib import Path
-
 import numpy as np
 import pytest
 from lerobot.datasets.aggregate import aggregate_datasets
@@ -74,10 +72,12 @@ def _paper_drop_n_last_frames() -> int:
     from lerobot.configs.train import TrainPipelineConfig
 
     import lerobot_juicer.policies.juicer_dp.configuration_juicer_dp  # noqa: F401  (registers juicer_dp)
+    from lerobot_juicer.configs import config_path
 
-    path = Path(__file__).resolve().parents[2] / "configs" / "juicer_dp_paper.json"
     with draccus.config_type("json"):
-        cfg = draccus.parse(TrainPipelineConfig, str(path), args=["--dataset.repo_id=local/any"])
+        cfg = draccus.parse(
+            TrainPipelineConfig, str(config_path("juicer_dp_paper")), args=["--dataset.repo_id=local/any"]
+        )
     return cfg.policy.drop_n_last_frames
 
 

@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import av
 import pytest
 
 VENV_BIN = Path(sys.executable).parent
@@ -131,6 +132,8 @@ def test_lerobot_eval_runs_two_episodes(tmp_path, use_async):
         "--env.task=peg_in_hole",
         "--env.robot=so100",
         "--env.obs_type=state",
+        "--env.observation_height=64",  # the quick pipeline's size: videos are drawn at 224 px regardless
+        "--env.observation_width=64",
         "--env.episode_seconds=1.0",
         "--eval.n_episodes=2",
         "--eval.batch_size=2",
@@ -143,3 +146,8 @@ def test_lerobot_eval_runs_two_episodes(tmp_path, use_async):
     overall = info["overall"]
     assert overall["n_episodes"] == 2
     assert 0.0 <= overall["pc_success"] <= 100.0
+    videos = sorted((tmp_path / "eval" / "videos").rglob("*.mp4"))
+    assert len(videos) == 2
+    with av.open(str(videos[0])) as container:
+        frame = next(container.decode(video=0))
+    assert (frame.width, frame.height) == (224, 224)  # the env's visualization size, not the 64 px obs
