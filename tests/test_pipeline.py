@@ -26,7 +26,7 @@ def test_quick_pipeline_runs_end_to_end_and_resumes(tmp_path):
     assert state["demos"]["episodes"] == 2 and state["augment"]["episodes"] >= 1
     for stage in ("eval_1", "eval_2"):  # each evaluation's figure is lerobot-eval's, episode by episode
         info = json.loads((tmp_path / "p" / stage / "eval_info.json").read_text())
-        per_episode = [bool(e["success"]) for e in info["per_episode"]]
+        per_episode = [bool(x) for task in info["per_task"] for x in task["metrics"]["successes"]]
         assert len(per_episode) == state[stage]["episodes"] == 1
         assert state[stage]["success"] == sum(per_episode) / len(per_episode)
     report = tmp_path / "p" / "report"

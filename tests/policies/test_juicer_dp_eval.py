@@ -31,7 +31,8 @@ def test_lerobot_eval_runs_a_lerobot_train_checkpoint_in_our_env(trained_checkpo
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
     info = json.loads((tmp_path / "eval_info.json").read_text())
-    assert info["overall"]["n_episodes"] == len(info["per_episode"]) == 2
+    successes = [x for task in info["per_task"] for x in task["metrics"]["successes"]]
+    assert info["overall"]["n_episodes"] == len(successes) == 2
     # One second cannot assemble anything: the env's success, not a default, reaches the figure.
-    assert [e["success"] for e in info["per_episode"]] == [False, False]
+    assert successes == [False, False]
     assert info["overall"]["pc_success"] == 0.0
