@@ -22,6 +22,7 @@ from lerobot_juicer.envs.robots import ROBOT_PREFIX, RobotSpec
 from lerobot_juicer.envs.scene import CAMERAS, SceneOptions, build_scene
 from lerobot_juicer.envs.tasks import Randomness, get_task_class
 from lerobot_juicer.envs.tasks.base import PART_PREFIX, body_pose
+from lerobot_juicer.seeding import DOMAIN_RANDOMIZATION, purpose_rng
 
 logger = logging.getLogger(__name__)
 
@@ -96,6 +97,7 @@ class JuicerAssemblyEnv(gym.Env):
         if isinstance(domain_randomization, dict):
             domain_randomization = DomainRandomization(**domain_randomization)
         self.randomizer = DomainRandomizer(self.model, domain_randomization or DomainRandomization())
+        self._randomization_rng: np.random.Generator | None = None  # its own stream, set at reset
 
         names = [ROBOT_PREFIX + n for n in self.robot.motor_names]
         self._qadr = np.array([self.model.joint(n).qposadr[0] for n in names])
@@ -138,10 +140,16 @@ class JuicerAssemblyEnv(gym.Env):
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        # The layout draws from `np_random`, the randomization from a stream of its own: switching
+        # randomization on or off never changes the layout of a seed. Unseeded resets continue both.
+        if seed is not None:
+            self._randomization_rng = purpose_rng(seed, DOMAIN_RANDOMIZATION)
+        elif self._randomization_rng is None:
+            self._randomization_rng = self.np_random.spawn(1)[0]  # a child: draws nothing from the layout's
         mujoco.mj_resetData(self.model, self.data)
         self._failure = None
         self.task_impl.reset()
-        self.randomizer.apply(self.np_random)
+        self.randomizer.apply(self._randomization_rng)
         home = self.robot.to_sim(np.asarray(self.robot.home, float))
         self.data.qpos[self._qadr] = home
         self.data.ctrl[self._act] = home

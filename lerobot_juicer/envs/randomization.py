@@ -1,7 +1,8 @@
 """Domain randomization for sim-to-real studies: lighting, colours and camera pose, redrawn per reset.
 
 It edits the compiled model in place from the values saved at construction, so every reset starts
-from the nominal scene; the draws come from the env's `np_random`, so a seed reproduces them.
+from the nominal scene. The draws come from a stream of their own (`seeding.purpose_rng`), so a seed
+reproduces them and switching randomization on leaves the layout of every seed as it was.
 """
 
 from __future__ import annotations

@@ -1,6 +1,7 @@
 """The 6-DoF primitives: planning, collision checking, grasp sampling, placement and motions."""
 
 import time
+from dataclasses import replace
 
 import mujoco
 import numpy as np
@@ -85,16 +86,46 @@ def test_planner_finds_a_path_through_the_gap_and_every_interpolated_state_is_va
     assert max(q[1] for q in path) > 0.8  # it went through the gap
 
 
-def test_planner_respects_its_time_limit_and_fails_on_an_impossible_goal():
-    cfg = PlannerConfig(time_limit=0.3, attempts=2, simplify_time=0.05)
-    begin = time.perf_counter()
-    with pytest.raises(PlanningFailed, match="no valid path"):
+def test_planner_stops_after_its_iteration_budget_and_fails_on_an_impossible_goal():
+    cfg = PlannerConfig(max_iterations=2000, attempts=2)
+    with pytest.raises(PlanningFailed, match="no valid path in 2 × 2000 iterations"):
         JointPlanner(BOX, _wall(gap=False), cfg).plan([0.1, 0.1], [0.9, 0.1])
-    assert time.perf_counter() - begin < cfg.attempts * cfg.time_limit + 1.0
     with pytest.raises(PlanningFailed, match="goal configuration in collision"):
         JointPlanner(BOX, _wall(gap=True), cfg).plan([0.1, 0.1], [0.5, 0.1])
     with pytest.raises(ValueError, match="RRTConnect"):
         JointPlanner(BOX, _wall(gap=True), PlannerConfig(planner="nope"))
+    with pytest.raises(ValueError, match="max_iterations"):
+        PlannerConfig(max_iterations=0)
+
+
+def test_planner_time_cap_still_stops_a_query_whose_budget_is_unbounded():
+    cfg = PlannerConfig(max_iterations=10**12, attempts=1, time_limit=0.3)
+    begin = time.perf_counter()
+    with pytest.raises(PlanningFailed, match="no valid path"):
+        JointPlanner(BOX, _wall(gap=False), cfg).plan([0.1, 0.1], [0.9, 0.1])
+    assert time.perf_counter() - begin < cfg.time_limit + 1.0
+
+
+def _slow_wall(q):
+    """The wall with a gap, costing about 0.1 ms a check: a loaded machine's validity function."""
+    deadline = time.perf_counter() + 1e-4
+    while time.perf_counter() < deadline:
+        pass
+    return _wall(gap=True)(q)
+
+
+def test_seeded_queries_repeat_exactly_in_one_process_whatever_the_machine_load():
+    """OMPL is reseeded per query and stops on iterations, so earlier queries and speed change nothing."""
+    cfg = PlannerConfig(seed=7, check_step=0.004)
+
+    def plan(valid, seed=7):
+        return JointPlanner(BOX, valid, replace(cfg, seed=seed)).plan([0.1, 0.1], [0.9, 0.1]).path
+
+    first = plan(_wall(gap=True))
+    others = [plan(_wall(gap=True), seed) for seed in (8, 9, 10)]
+    again = plan(_slow_wall)  # after other queries, with checks ~10× slower
+    np.testing.assert_array_equal(first, again)
+    assert any(len(o) != len(first) or not np.allclose(o, first) for o in others)  # the seed matters
 
 
 def test_arm_plan_in_the_scene_is_collision_free(peg_env, checker, ik):

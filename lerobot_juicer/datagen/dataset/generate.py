@@ -256,18 +256,12 @@ def generate(
         )
         shutil.rmtree(work.path)
         return report
-    by_worker: dict[int, list[Path]] = {}
-    for index in sorted(done):
-        by_worker.setdefault(done[index]["worker"], []).append(work.part_dir(index))
-    shards = []
-    for worker, parts in sorted(by_worker.items()):
-        shard = work.shards / f"worker-{worker:02d}"
-        merge(gen.dataset.repo_id, parts, shard)
-        shards.append(shard)
-    if len(shards) == 1:
-        os.replace(shards[0], root)  # one worker: its shard is the dataset (a rename, not a copy)
-    else:
-        merge(gen.dataset.repo_id, shards, root)
+    # Episode i of the dataset is the one generated for index i, whichever worker made it and whether
+    # or not a resumed run did: parts are merged in index order (one pass, cheaper than merging per
+    # worker first), beside the root, which appears only once the merge is whole.
+    merged = work.shards / "merged"
+    merge(gen.dataset.repo_id, [work.part_dir(index) for index in sorted(done)], merged)
+    os.replace(merged, root)
     write_env_config(root, env_kwargs, generator)
     card = write_card(
         root,

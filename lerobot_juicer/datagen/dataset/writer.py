@@ -3,10 +3,11 @@
 Layout while generating (`<root>.work/` beside the final dataset):
     parts/ep-000012/   one finalized single-episode LeRobotDataset per completed episode, plus part.json
     tmp/…              an episode being written; whatever is here at start-up was interrupted and is deleted
-    shards/worker-00/  each worker's parts merged with `aggregate_datasets`
+    shards/merged/     every part merged in episode-index order with `aggregate_datasets`, then renamed
+                       to the root
 A part is renamed into `parts/` only after `finalize()`, so a SIGKILL at any moment loses at most the
-episode in flight and never corrupts a completed one. The final dataset is the shards merged in episode
-order, again with `aggregate_datasets`, so it is byte-for-byte what stock LeRobot would write.
+episode in flight and never corrupts a completed one. The final dataset's episode i is part i whichever
+worker wrote it, and it is byte-for-byte what stock LeRobot's `aggregate_datasets` writes.
 """
 
 from __future__ import annotations

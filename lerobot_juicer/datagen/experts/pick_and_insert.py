@@ -134,7 +134,10 @@ class PickAndInsertExpert:
     # ------------------------------------------------------------ Expert protocol
     def reset(self, env: JuicerAssemblyEnv, rng: np.random.Generator) -> None:
         start = time.perf_counter()
-        self._env, self._rng = env, rng
+        self._env, self._rng = env, rng  # grasp sampling
+        # Planner seeds and noise each draw from a child stream of their own: noise on or off leaves the
+        # grasps and the plans of a seed as they were.
+        self._plan_rng, self._noise_rng = rng.spawn(2)
         self._setup(env)
         self._plan = self._plan_episode(rng)
         self._queue = list(_stack(self._plan.pick))
@@ -260,13 +263,13 @@ class PickAndInsertExpert:
             return self.checker.is_valid(np.append(q, gripper), query)
 
         planner = JointPlanner(
-            self.bounds, valid, replace(self.config.planner, seed=int(self._rng.integers(2**31)))
+            self.bounds, valid, replace(self.config.planner, seed=int(self._plan_rng.integers(2**31)))
         )
         path = planner.plan(q_from, q_to).path
         timed = time_parametrize(path, self.config.timing)
         if self.config.noise > 0 and len(timed) > 2:
             bump = np.sin(np.linspace(0.0, np.pi, len(timed)))[:, None]
-            noisy = timed + bump * self._rng.normal(0.0, self.config.noise, timed.shape[1])
+            noisy = timed + bump * self._noise_rng.normal(0.0, self.config.noise, timed.shape[1])
             noisy = np.clip(noisy, self.bounds[:, 0], self.bounds[:, 1])
             if first_invalid(noisy, valid, self.config.planner.check_step) is None:
                 timed = noisy

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lerobot_juicer.datagen.recording.episode import Episode, Expert, Frame, Source, Undo
+from lerobot_juicer.seeding import EXPERT, purpose_rng
 
 if TYPE_CHECKING:
     from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
@@ -28,7 +29,8 @@ def record_episode(
     `settle_steps` extra frames holding the last target let parts come to rest before success is read.
     """
     obs, info = env.reset(seed=seed)
-    expert.reset(env, np.random.default_rng(seed))
+    # The expert's own stream: its draws (grasps, plans, noise) and the env's (layout) are independent.
+    expert.reset(env, purpose_rng(seed, EXPERT))
     frames: list[Frame] = []
     limit = max_steps or 10**9
     last_action = None

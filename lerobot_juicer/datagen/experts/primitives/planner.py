@@ -2,9 +2,12 @@
 
 The planner knows nothing about MuJoCo: it takes joint bounds and a validity function, so that the
 same code plans free-space moves, moves carrying a part (the validity function poses the part with
-the hand) and synthetic test problems. Every solve runs under a hard time limit, the simplified path
-is re-checked densely (OMPL checks motions at its own resolution), and failures raise
-`PlanningFailed` instead of returning a half path.
+the hand) and synthetic test problems. The simplified path is re-checked densely (OMPL checks motions at
+its own resolution), and failures raise `PlanningFailed` instead of returning a half path.
+
+A seeded query is a function of its inputs and its seed: OMPL's random generators are reseeded before
+every attempt, and planning and simplification stop after a fixed number of iterations, not after a
+time. The time limits are only a safety cap against a hung query, far above what the budgets take.
 """
 
 from __future__ import annotations
@@ -31,16 +34,33 @@ PLANNERS: dict[str, Callable] = {
 }
 
 
-_SEEDED = False
+def _reseed(seed: int) -> None:
+    """Fix the seeds of every OMPL random generator created from now on (OMPL refuses 0).
+
+    OMPL draws each generator's seed from one global seed generator; `RNG.setSeed` reseeds it even
+    after the first draw, when OMPL logs that generators *already made* keep their streams. A query
+    makes all of its own (sampler, planner, simplifier) after this call, so it is silenced here.
+    """
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    try:
+        ou.RNG.setSeed(1 + seed % (2**31 - 2))
+    finally:
+        ou.setLogLevel(level)
 
 
-def _seed_once(seed: int | None) -> None:
-    """OMPL's RNG is global and accepts a seed only before its first draw (later calls just log
-    errors), so the first seeded query of a process fixes it; runs are reproducible per process."""
-    global _SEEDED
-    if seed is not None and not _SEEDED:
-        ou.RNG.setSeed(seed)
-        _SEEDED = True
+def _budget(iterations: int, seconds: float):
+    """Stops after `iterations` checks of the condition (one per planner iteration), or at the cap."""
+    count = 0
+
+    def spent() -> bool:
+        nonlocal count
+        count += 1
+        return count > iterations
+
+    return ob.plannerOrTerminationCondition(
+        ob.PlannerTerminationCondition(spent), ob.timedPlannerTerminationCondition(seconds)
+    )
 
 
 @dataclass(frozen=True)
@@ -48,11 +68,25 @@ class PlannerConfig:
     """Limits of one planning query."""
 
     planner: str = "RRTConnect"
-    time_limit: float = 1.0  # s per solve attempt: nothing may hang a data-generation worker
-    attempts: int = 3  # fresh solves before giving up (RRTs are random; a second try often works)
-    simplify_time: float = 0.3  # s for OMPL's shortcutting / smoothing
+    # Planner iterations per solve attempt: the limit that decides a seeded result. RRTConnect solves
+    # the experts' moves in tens to hundreds; an impossible query fails after this many.
+    max_iterations: int = 5000
+    attempts: int = 3  # fresh solves (each reseeded) before giving up; a second try often works
+    # Condition checks of OMPL's shortcutting / smoothing; it converges well within this budget.
+    simplify_iterations: int = 1000
+    # Wall-clock safety caps (s): nothing may hang a data-generation worker. Far above the iteration
+    # budgets' cost, so a seeded result never depends on the machine's load.
+    time_limit: float = 30.0
+    simplify_time: float = 10.0
     check_step: float = 0.01  # rad between validity checks along every edge (OMPL's and ours)
-    seed: int | None = None  # OMPL's global RNG seed; only the first seeded query of a process sets it
+    seed: int | None = None  # seed of this query (attempt k uses seed + k); None: OMPL's own seeding
+
+    def __post_init__(self):
+        for name in ("max_iterations", "attempts", "simplify_iterations"):
+            if getattr(self, name) <= 0:
+                raise ValueError(
+                    f"PlannerConfig.{name} must be a positive integer, got {getattr(self, name)}"
+                )
 
 
 @dataclass(frozen=True)
@@ -108,7 +142,7 @@ class JointPlanner:
         """A collision-free path start → goal.
 
         Raises:
-            PlanningFailed: start or goal invalid, or no path within `attempts × time_limit`.
+            PlanningFailed: start or goal invalid, or no path within `attempts × max_iterations`.
         """
         cfg = self.config
         start, goal = np.asarray(start, float), np.asarray(goal, float)
@@ -120,12 +154,15 @@ class JointPlanner:
         begin = time.perf_counter()
         if first_invalid(np.stack([start, goal]), self.is_valid, cfg.check_step) is None:
             return PlanResult(np.stack([start, goal]), time.perf_counter() - begin)
-        _seed_once(cfg.seed)
-        for _ in range(cfg.attempts):
+        for attempt in range(cfg.attempts):
+            if cfg.seed is not None:
+                _reseed(cfg.seed + attempt)
             path = self._solve_once(start, goal)
             if path is not None:
                 return PlanResult(path, time.perf_counter() - begin)
-        raise PlanningFailed(f"{cfg.planner} found no valid path in {cfg.attempts} × {cfg.time_limit:.1f} s")
+        raise PlanningFailed(
+            f"{cfg.planner} found no valid path in {cfg.attempts} × {cfg.max_iterations} iterations"
+        )
 
     def _solve_once(self, start: np.ndarray, goal: np.ndarray) -> np.ndarray | None:
         cfg = self.config
@@ -135,10 +172,10 @@ class JointPlanner:
         info.setStateValidityCheckingResolution(cfg.check_step / self.space.getMaximumExtent())
         setup.setPlanner(PLANNERS[cfg.planner](info))
         setup.setStartAndGoalStates(self._state(start), self._state(goal))
-        solved = setup.solve(cfg.time_limit)
+        solved = setup.solve(_budget(cfg.max_iterations, cfg.time_limit))
         if not solved or not setup.haveExactSolutionPath():
             return None
-        setup.simplifySolution(cfg.simplify_time)
+        setup.simplifySolution(_budget(cfg.simplify_iterations, cfg.simplify_time))
         geometric = setup.getSolutionPath()
         path = np.array([[s[i] for i in range(self.dim)] for s in geometric.getStates()])
         path[0], path[-1] = start, goal
