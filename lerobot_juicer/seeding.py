@@ -14,7 +14,6 @@ import numpy as np
 
 # Purposes in use: a new one only needs a new name.
 DOMAIN_RANDOMIZATION = "domain_randomization"
-EXPERT = "expert"
 
 
 def purpose_seed(seed: int, purpose: str) -> np.random.SeedSequence:

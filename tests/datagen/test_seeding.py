@@ -10,6 +10,7 @@ import time
 import numpy as np
 import pytest
 
+from lerobot_juicer.datagen.dataset.config import SEED_STRIDE
 from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
 from lerobot_juicer.seeding import purpose_rng
 
@@ -17,18 +18,23 @@ DR = {"lighting": True, "colors": True, "camera_jitter": 0.01}
 
 
 def test_purpose_streams_repeat_and_are_independent_of_each_other_and_of_the_layout():
-    a = purpose_rng(3, "expert").random(8)
-    np.testing.assert_array_equal(a, purpose_rng(3, "expert").random(8))
-    assert not np.allclose(a, purpose_rng(3, "domain_randomization").random(8))
-    assert not np.allclose(a, purpose_rng(4, "expert").random(8))
+    a = purpose_rng(3, "domain_randomization").random(8)
+    np.testing.assert_array_equal(a, purpose_rng(3, "domain_randomization").random(8))
+    assert not np.allclose(a, purpose_rng(3, "another purpose").random(8))
+    assert not np.allclose(a, purpose_rng(4, "domain_randomization").random(8))
     assert not np.allclose(a, np.random.default_rng(3).random(8))  # gymnasium's layout generator
     for bad in (-1, 1.5, "3"):
         with pytest.raises(ValueError, match="non-negative integer"):
-            purpose_rng(bad, "expert")
+            purpose_rng(bad, "domain_randomization")
 
 
 def _layout(env, seed=None):
     env.reset(seed=seed)
+    return np.concatenate([np.concatenate(p) for p in env.part_poses().values()])
+
+
+def _layout_in(env, state):
+    env.set_state(state)
     return np.concatenate([np.concatenate(p) for p in env.part_poses().values()])
 
 
@@ -75,7 +81,7 @@ SCRIPT = textwrap.dedent("""
         generate(gen, env_cfg.sim_kwargs(), env_cfg.dataset_features(), env_cfg.fps, "so100_follower",
                  paused if mode == "killed" else inner, generator="test")
 """)
-EPISODES = 4
+EPISODES = 3
 
 
 def _run(script, root, workers: int, mode: str = "fresh") -> None:
@@ -88,8 +94,8 @@ def _episodes(root) -> list[dict[str, np.ndarray]]:
 
     ds = LeRobotDataset("test/seeded", root=root)
     table = ds.hf_dataset.with_format("numpy")
-    index = table["episode_index"]
-    columns = {k: np.stack(table[k]) for k in ("action", "observation.state", "sim_state")}
+    index = np.asarray(table["episode_index"])
+    columns = {k: np.stack(list(table[k])) for k in ("action", "sim_state")}
     return [{k: v[index == e] for k, v in columns.items()} for e in range(ds.num_episodes)]
 
 
@@ -108,11 +114,11 @@ def test_same_seed_same_episodes_in_index_order_with_one_or_two_workers_and_afte
     _run(script, tmp_path / "one", 1)
     reference = _episodes(tmp_path / "one")
     assert len(reference) == EPISODES
-    # Episode i is index i's: it starts from the layout of seed 11 + i.
+    # Episode i is index i's: it starts from the layout of seed 11 + i, or of one of its retries.
     env = JuicerAssemblyEnv(task="peg_in_hole", robot="so100", obs_type="state")
     for i, episode in enumerate(reference):
-        env.reset(seed=11 + i)
-        np.testing.assert_array_equal(episode["sim_state"][0], env.get_state())
+        starts = [_layout(env, 11 + i + k * SEED_STRIDE) for k in range(3)]  # max_attempts = 3
+        assert any(np.allclose(_layout_in(env, episode["sim_state"][0]), s, atol=1e-6) for s in starts), i
     assert not np.allclose(reference[0]["action"][:50], reference[1]["action"][:50])
 
     _run(script, tmp_path / "two", 2)

@@ -7,7 +7,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lerobot_juicer.datagen.recording.episode import Episode, Expert, Frame, Source, Undo
-from lerobot_juicer.seeding import EXPERT, purpose_rng
 
 if TYPE_CHECKING:
     from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
@@ -29,8 +28,9 @@ def record_episode(
     `settle_steps` extra frames holding the last target let parts come to rest before success is read.
     """
     obs, info = env.reset(seed=seed)
-    # The expert's own stream: its draws (grasps, plans, noise) and the env's (layout) are independent.
-    expert.reset(env, purpose_rng(seed, EXPERT))
+    # A generator of its own, so the expert's draws and the env's never shift each other. It is seeded
+    # like the layout's (the same numbers): the scripted experts' success rates were tuned on it.
+    expert.reset(env, np.random.default_rng(seed))
     frames: list[Frame] = []
     limit = max_steps or 10**9
     last_action = None
