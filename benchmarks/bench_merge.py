@@ -43,19 +43,23 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         parts = _parts(folder, args.episodes)
+        merge("bench/merge", parts[:2], folder / "warm-up")  # imports and first-call costs, untimed
         for r in range(args.repeats):
-            start = time.perf_counter()
-            merge("bench/merge", parts, folder / f"flat-{r}")
-            flat = time.perf_counter() - start
-            start = time.perf_counter()
-            shards = [folder / f"shard-{r}-{w}" for w in range(args.workers)]
-            for w, shard in enumerate(shards):
-                merge("bench/merge", parts[w :: args.workers], shard)
-            merge("bench/merge", shards, folder / f"two-level-{r}")
-            two_level = time.perf_counter() - start
+            timings = {}
+            # Alternating which runs first, so neither always finds the page cache cold.
+            for way in ("flat", "two-level") if r % 2 == 0 else ("two-level", "flat"):
+                start = time.perf_counter()
+                if way == "flat":
+                    merge("bench/merge", parts, folder / f"flat-{r}")
+                else:
+                    shards = [folder / f"shard-{r}-{w}" for w in range(args.workers)]
+                    for w, shard in enumerate(shards):
+                        merge("bench/merge", parts[w :: args.workers], shard)
+                    merge("bench/merge", shards, folder / f"two-level-{r}")
+                timings[way] = time.perf_counter() - start
             print(
-                f"{args.episodes} parts, {args.workers} workers: all parts in index order {flat:.2f} s; "
-                f"per-worker shards, then the shards {two_level:.2f} s"
+                f"{args.episodes} parts, {args.workers} workers: all parts in index order "
+                f"{timings['flat']:.2f} s; per-worker shards, then the shards {timings['two-level']:.2f} s"
             )
 
 
