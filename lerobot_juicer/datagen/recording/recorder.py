@@ -28,6 +28,8 @@ def record_episode(
     `settle_steps` extra frames holding the last target let parts come to rest before success is read.
     """
     obs, info = env.reset(seed=seed)
+    # A generator of its own, so the expert's draws and the env's never shift each other. It is seeded
+    # like the layout's (the same numbers): the scripted experts' success rates were tuned on it.
     expert.reset(env, np.random.default_rng(seed))
     frames: list[Frame] = []
     limit = max_steps or 10**9
