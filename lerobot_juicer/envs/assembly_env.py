@@ -1,9 +1,11 @@
 """`JuicerAssemblyEnv`: a gymnasium env that speaks LeRobot's env contract and real-robot units.
 
 Observation `pixels: {front, wrist}` (uint8 HWC), `agent_pos` (joint positions in the follower's units),
-optionally `environment_state` (part poses). Every step reports `info["is_success"]`. The full
-simulation state is a flat array (`get_state` / `set_state`) so that augmentation, teleop undo and
-verify-and-retry can return to any recorded moment and replay it bit for bit.
+optionally `environment_state` (part poses). Every step reports `info["is_success"]`: every part in
+place, let go (no robot geom touches it) and at rest (`AssemblyTask.assembled`), so an episode that
+terminates on success has released its part. The full simulation state is a flat array (`get_state` /
+`set_state`) so that augmentation, teleop undo and verify-and-retry can return to any recorded moment
+and replay it bit for bit.
 """
 
 from __future__ import annotations
@@ -109,6 +111,10 @@ class JuicerAssemblyEnv(gym.Env):
             p.name: np.flatnonzero(self.model.geom_bodyid == self.model.body(PART_PREFIX + p.name).id)
             for p in self.task_impl.parts
         }
+        # Every geom of the arm and its gripper: a part they touch is held (or pushed), not assembled.
+        self._robot_geoms = np.array(
+            [self.model.body(int(b)).name.startswith(ROBOT_PREFIX) for b in self.model.geom_bodyid], dtype=bool
+        )
         self._ik = None
         self._warned_bad_action = False
         self._failure: str | None = None
@@ -245,7 +251,7 @@ class JuicerAssemblyEnv(gym.Env):
 
     def scene_description(self) -> dict[str, Any]:
         """The scene as a tree (objects → parts → joints, with activation states) for language tools."""
-        assembled = self.task_impl.assembled(self.model, self.data)
+        assembled = self.task_impl.assembled(self.model, self.data, self._robot_geoms)
         parts = []
         for p in self.task_impl.parts:
             pos, quat = body_pose(self.model, self.data, p.name)
@@ -385,7 +391,11 @@ class JuicerAssemblyEnv(gym.Env):
         return obs
 
     def _info(self) -> dict[str, Any]:
-        assembled = self.task_impl.assembled(self.model, self.data) if self._failure is None else [False]
+        assembled = (
+            self.task_impl.assembled(self.model, self.data, self._robot_geoms)
+            if self._failure is None
+            else [False]
+        )
         n = len(self.task_impl.assemblies)
         info = {
             "is_success": bool(self._failure is None and all(assembled)),

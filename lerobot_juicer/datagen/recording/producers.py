@@ -16,7 +16,9 @@ class ExpertProducer:
     factory: Any  # picklable callable: env -> Expert
     source: Source = Source.SCRIPTED
     max_steps: int | None = None
-    stop_on_success: bool = True
+    # False: the expert runs to its end (release and retreat) and the episode ends once the success holds;
+    # True: at the first success (the part released and at rest), e.g. for a policy as the expert.
+    stop_on_success: bool = False
     settle_steps: int = 5
     # Action space written to the dataset: experts command joint targets; `ee` records the tcp pose
     # those targets put the hand at (forward kinematics), for end-effector policies.

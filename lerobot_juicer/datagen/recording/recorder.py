@@ -25,7 +25,12 @@ def record_episode(
 
     Each frame holds the observation and the simulation state *before* its action, so resetting to
     `frame.sim_state` and replaying `frame.action` onwards reproduces the episode exactly.
-    `settle_steps` extra frames holding the last target let parts come to rest before success is read.
+
+    The expert runs to its end (a scripted plan's release and retreat, an operator's "done") even when
+    the env reports success earlier; `stop_on_success` ends the episode at the first success instead.
+    Afterwards up to `settle_steps` frames hold the last target, until a recorded frame's state is a
+    success (the part released and at rest): an episode that succeeds ends in a successful state.
+    An env failure (unstable simulation) ends the episode at once.
     """
     obs, info = env.reset(seed=seed)
     expert.reset(env, np.random.default_rng(seed))
@@ -42,12 +47,8 @@ def record_episode(
                 del frames[-n:]
             continue
         if action is None:
-            if settle_steps and last_action is not None:
-                for _ in range(settle_steps):
-                    frames.append(Frame(obs, last_action, env.get_state(), env.task_description))
-                    obs, _, terminated, _, info = env.step(last_action)
-                    if terminated:
-                        break
+            if last_action is not None:
+                obs, info = _settle(env, obs, last_action, frames, min(settle_steps, limit - len(frames)))
             break
         action = np.asarray(action, dtype=np.float64)
         frames.append(Frame(obs, action, env.get_state(), env.task_description))
@@ -62,3 +63,23 @@ def record_episode(
         seed=seed,
         metadata={k: v for k, v in info.items() if k in ("failure_reason", "parts_assembled")},
     )
+
+
+def _settle(
+    env: JuicerAssemblyEnv, obs: dict, action: np.ndarray, frames: list[Frame], steps: int
+) -> tuple[dict, dict]:
+    """Hold `action` for up to `steps` frames, stopping after the first one recorded in a successful state.
+
+    Returns the last observation and the info that decides the episode: that successful state's, else the
+    last step's.
+    """
+    info = env._info()
+    for _ in range(steps):
+        before = info
+        frames.append(Frame(obs, action, env.get_state(), env.task_description))
+        obs, _, _, _, info = env.step(action)
+        if before["is_success"]:
+            return obs, before
+        if "failure_reason" in info:
+            break
+    return obs, info

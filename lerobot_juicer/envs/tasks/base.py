@@ -49,9 +49,13 @@ class Symmetry(StrEnum):
 
 @dataclass(frozen=True)
 class Assembly:
-    """`child` is assembled when its pose relative to `parent` is within tolerance of `rel_pos/rel_quat`.
+    """`child` is assembled when its pose relative to `parent` is within tolerance of `rel_pos/rel_quat`,
+    the robot no longer touches it (released, not pushed) and it is at rest.
 
-    Thresholds default to FurnitureSim's: 5 mm per axis and a rotation cosine of at least 0.94.
+    Pose thresholds default to FurnitureSim's: 5 mm per axis and a rotation cosine of at least 0.94. At
+    rest means linear speed at most `rest_speed` (m/s) and angular speed at most `rest_spin` (rad/s): a
+    part settled in its parent jitters below 1 mm/s and 0.03 rad/s, one still dropping after release
+    moves at several cm/s.
     """
 
     child: str
@@ -61,6 +65,8 @@ class Assembly:
     symmetry: Symmetry = Symmetry.NONE
     pos_tol: float = 0.005
     rot_cos_tol: float = 0.94
+    rest_speed: float = 0.01
+    rest_spin: float = 0.1
 
 
 @dataclass
@@ -138,9 +144,13 @@ class AssemblyTask:
             raise ValueError(f"task {self.name!r} keeps no extra state, got {values.size} values")
 
     # ------------------------------------------------------------- success
-    def assembled(self, model: mujoco.MjModel, data: mujoco.MjData) -> list[bool]:
-        """One flag per assembly, in order."""
-        return [_is_assembled(model, data, a) for a in self.assemblies]
+    def assembled(self, model: mujoco.MjModel, data: mujoco.MjData, robot_geoms: np.ndarray) -> list[bool]:
+        """One flag per assembly, in order: the child in place, untouched by the geoms flagged in
+        `robot_geoms` (a boolean mask over the model's geoms) and at rest."""
+        return [
+            in_place(model, data, a) and at_rest(model, data, a) and not touches(model, data, a.child, robot_geoms)
+            for a in self.assemblies
+        ]
 
     def reset(self) -> None:
         """Called at every episode start (clear per-episode task-side variables)."""
@@ -190,11 +200,34 @@ def rotation_cosine(q_actual: np.ndarray, q_target: np.ndarray, symmetry: Symmet
     return float(best)
 
 
-def _is_assembled(model: mujoco.MjModel, data: mujoco.MjData, a: Assembly) -> bool:
+def in_place(model: mujoco.MjModel, data: mujoco.MjData, a: Assembly) -> bool:
+    """The child's pose relative to its parent is within the assembly's position and rotation tolerance."""
     rel_pos, rel_quat = relative_pose(model, data, a.child, a.parent)
     if np.any(np.abs(rel_pos - np.asarray(a.rel_pos)) > a.pos_tol):
         return False
     return rotation_cosine(rel_quat, np.asarray(a.rel_quat, float), a.symmetry) >= a.rot_cos_tol
+
+
+def at_rest(model: mujoco.MjModel, data: mujoco.MjData, a: Assembly) -> bool:
+    """The child's free joint moves slower than the assembly's rest speeds (a part without one is at rest)."""
+    joint = model.body(PART_PREFIX + a.child).jntadr[0]
+    if joint < 0:
+        return True
+    dof = model.jnt_dofadr[joint]
+    velocity = data.qvel[dof : dof + 6]  # free joint: linear (world frame), then angular (body frame)
+    return bool(np.linalg.norm(velocity[:3]) <= a.rest_speed and np.linalg.norm(velocity[3:]) <= a.rest_spin)
+
+
+def touches(model: mujoco.MjModel, data: mujoco.MjData, part: str, geoms: np.ndarray) -> bool:
+    """Whether any geom flagged in the boolean mask `geoms` is in contact with `part` (its body tree)."""
+    root = model.body(PART_PREFIX + part).id
+    ncon = data.ncon
+    if ncon == 0:
+        return False
+    g1, g2 = data.contact.geom1[:ncon], data.contact.geom2[:ncon]
+    on_part1 = model.body_rootid[model.geom_bodyid[g1]] == root
+    on_part2 = model.body_rootid[model.geom_bodyid[g2]] == root
+    return bool(np.any((on_part1 & geoms[g2]) | (on_part2 & geoms[g1])))
 
 
 def yaw_quat(yaw: float) -> np.ndarray:
