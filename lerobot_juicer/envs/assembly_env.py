@@ -113,7 +113,8 @@ class JuicerAssemblyEnv(gym.Env):
         }
         # Every geom of the arm and its gripper: a part they touch is held (or pushed), not assembled.
         self._robot_geoms = np.array(
-            [self.model.body(int(b)).name.startswith(ROBOT_PREFIX) for b in self.model.geom_bodyid], dtype=bool
+            [self.model.body(int(b)).name.startswith(ROBOT_PREFIX) for b in self.model.geom_bodyid],
+            dtype=bool,
         )
         self._ik = None
         self._warned_bad_action = False

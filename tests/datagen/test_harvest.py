@@ -65,6 +65,10 @@ def test_harvest_keeps_only_successes_and_records_sim_state(tmp_path):
     assert report.attempts == 2 and report.episodes_written == 1  # the holding env failed and was dropped
     ds = LeRobotDataset("local/juicer_rollouts", root=tmp_path / "rollouts")
     assert ds.num_episodes == 1 and ds[0]["source"] == "rollout"
+    # The rollout ended on success, before the time limit, and success waits for the release: the last
+    # command has the jaws open.
+    assert ds.num_frames < env_cfg.max_episode_steps
+    assert ds[ds.num_frames - 1]["action"][-1].item() >= 60.0 - 1e-3
     # The stored sim_state of a frame reproduces its stored joint observation.
     from lerobot_juicer.datagen.dataset.env_sidecar import env_from_dataset
 

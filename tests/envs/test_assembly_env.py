@@ -144,6 +144,51 @@ def test_success_detector_true_when_assembled_false_when_displaced_or_rotated(ta
     assert _put_at_assembled_pose(env, assembly, rot_about_x_deg=10)["is_success"]  # cos 10° > 0.94
 
 
+def _close_jaws_on_the_peg(env) -> None:
+    """Arm joints (IK) that put the open jaws around the peg's top, then the jaws squeezed shut on it."""
+    from lerobot_juicer.datagen.experts.peg_waypoints import GRASP_ROTATION
+    from lerobot_juicer.envs.tasks.peg_in_hole import PEG_HALF
+
+    peg = env.part_poses()["peg"][0]
+    q = env.data.qpos[env._qadr].copy()
+    target = peg + [0.0, env.robot.gripper.closed_gap / 2 - PEG_HALF[0], PEG_HALF[2] - 0.012]
+    q[:-1] = env.ik.solve(q, target, GRASP_ROTATION)
+    q[-1] = env.robot.to_sim(np.zeros(len(q)))[-1]  # gripper command 0: shut, narrower than the peg
+    env.data.qpos[env._qadr] = q
+    mujoco.mj_forward(env.model, env.data)
+
+
+def test_a_part_in_place_counts_only_once_released_and_at_rest():
+    from lerobot_juicer.envs.tasks.base import at_rest, in_place, touches
+
+    env = make(obs_type="state")
+    env.reset(seed=0)
+    assembly = env.task_impl.assemblies[0]
+    home = env.data.qpos[env._qadr].copy()
+    assert _put_at_assembled_pose(env, assembly)["is_success"]  # in place, the hand far away, still
+
+    _close_jaws_on_the_peg(env)
+    assert in_place(env.model, env.data, assembly) and at_rest(env.model, env.data, assembly)
+    assert touches(env.model, env.data, "peg", env._robot_geoms)
+    info = env._info()
+    assert not info["is_success"] and info["parts_assembled"] == 0  # in place but held
+
+    env.data.qpos[env._qadr] = home  # let go: the hand back home
+    mujoco.mj_forward(env.model, env.data)
+    assert not touches(env.model, env.data, "peg", env._robot_geoms)
+    assert env._info()["is_success"]
+
+    dof = env.model.joint(PART_PREFIX + "peg").dofadr[0]
+    for k, speed in [(0, 0.05), (2, 0.05), (3, 0.5), (5, 0.5)]:  # sliding along x or z, spinning
+        env.data.qvel[dof + k] = speed
+        mujoco.mj_forward(env.model, env.data)
+        assert not env._info()["is_success"], (k, speed)
+        env.data.qvel[dof + k] = 0.0
+    env.data.qvel[dof : dof + 6] = [0.002, 0, 0, 0, 0, 0.02]  # the jitter of a settled part
+    mujoco.mj_forward(env.model, env.data)
+    assert env._info()["is_success"]
+
+
 def test_assembled_peg_stays_assembled_under_physics():
     env = make("peg_in_hole", obs_type="state")
     obs, _ = env.reset(seed=0)

@@ -1,5 +1,5 @@
 """A plain end-effector waypoint expert for `peg_in_hole` (above the peg, down, close, lift, over the hole,
-down, open), turned into joint targets by the env's IK: the quickstart's expert, cheap and planner-free."""
+down, open, back up), turned into joint targets by the env's IK: the quickstart's expert, cheap and planner-free."""
 
 from __future__ import annotations
 
@@ -12,13 +12,14 @@ from lerobot_juicer.transforms import matrix_to_rot6d
 # m, tcp above the hole block where the peg is let go: its bottom a few millimetres into the hole, so the
 # walls straighten a peg tilted in the jaws as it drops; pushed deeper, a tilted peg wedges.
 RELEASE_HEIGHT = 0.052
+RETREAT = 0.04  # m straight up with the jaws open after the release, clear of the peg's top
 # Gripper pointing down, fingers closing along world +y.
 GRASP_ROTATION = np.column_stack([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 
 
 def peg_in_hole_waypoints(env, open_gripper: float = 60.0) -> tuple[np.ndarray, int]:
-    """End-effector actions (xyz, 6-D rotation, gripper) that pick the peg and drop it into the hole, and
-    the step where, held still over the hole, the peg is lined up with it again."""
+    """End-effector actions (xyz, 6-D rotation, gripper) that pick the peg, drop it into the hole and back
+    away, and the step where, held still over the hole, the peg is lined up with it again."""
     from lerobot_juicer.envs.tasks.peg_in_hole import PEG_HALF
 
     poses = env.part_poses()
@@ -50,6 +51,7 @@ def peg_in_hole_waypoints(env, open_gripper: float = 60.0) -> tuple[np.ndarray, 
     descent = len(plan)
     move(hole + [0, 0, RELEASE_HEIGHT], 0.0, 45)
     move(hole + [0, 0, RELEASE_HEIGHT], open_gripper, 15)
+    move(hole + [0, 0, RELEASE_HEIGHT + RETREAT], open_gripper, 20)
     return np.array(plan), descent
 
 

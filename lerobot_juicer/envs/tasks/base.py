@@ -148,7 +148,9 @@ class AssemblyTask:
         """One flag per assembly, in order: the child in place, untouched by the geoms flagged in
         `robot_geoms` (a boolean mask over the model's geoms) and at rest."""
         return [
-            in_place(model, data, a) and at_rest(model, data, a) and not touches(model, data, a.child, robot_geoms)
+            in_place(model, data, a)
+            and at_rest(model, data, a)
+            and not touches(model, data, a.child, robot_geoms)
             for a in self.assemblies
         ]
 
