@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import logging
 from enum import StrEnum
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import mujoco
@@ -24,6 +24,9 @@ from lerobot_juicer.envs.robots import ROBOT_PREFIX, RobotSpec
 from lerobot_juicer.envs.scene import CAMERAS, SceneOptions, build_scene
 from lerobot_juicer.envs.tasks import Randomness, get_task_class
 from lerobot_juicer.envs.tasks.base import PART_PREFIX, body_pose
+
+if TYPE_CHECKING:
+    from lerobot_juicer.envs.ik import EndEffectorIK, IKConfig
 
 logger = logging.getLogger(__name__)
 
@@ -338,13 +341,18 @@ class JuicerAssemblyEnv(gym.Env):
         return self._ee_command()
 
     @property
-    def ik(self):
-        """End-effector IK on a robot-only copy of the arm (built on first use)."""
+    def ik(self) -> EndEffectorIK:
+        """The IK of `ee` actions and teleop, on a robot-only copy of the simulated arm (built on first use)."""
         if self._ik is None:
-            from lerobot_juicer.envs.ik import EndEffectorIK
-
-            self._ik = EndEffectorIK(self.robot, robot_model=self.options.robot_model)
+            self._ik = self.make_ik()
         return self._ik
+
+    def make_ik(self, config: IKConfig | None = None) -> EndEffectorIK:
+        """A new IK solver on the arm this env simulates (the built-in one or `robot_model`), e.g. with a
+        planner's iteration count and tolerances."""
+        from lerobot_juicer.envs.ik import EndEffectorIK, IKConfig
+
+        return EndEffectorIK(self.robot, self.options.robot_model, config or IKConfig())
 
     def joint_target_for_pose(self, position: np.ndarray, rotation: np.ndarray, gripper: float) -> np.ndarray:
         """Joint targets in real units that put the tcp at a pose (base frame), solved from the current

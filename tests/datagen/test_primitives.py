@@ -15,7 +15,6 @@ from lerobot_juicer.datagen.experts.primitives.collision import (
 from lerobot_juicer.datagen.experts.primitives.geometry import RayCaster, part_mesh
 from lerobot_juicer.datagen.experts.primitives.grasp import GraspConfig, grasp_candidates, spun_into_arm_plane
 from lerobot_juicer.datagen.experts.primitives.motions import (
-    ArmIK,
     CartesianConfig,
     JointMotion,
     cartesian_segment,
@@ -57,7 +56,9 @@ def checker(peg_env):
 
 @pytest.fixture(scope="module")
 def ik(peg_env):
-    return ArmIK(peg_env.robot)
+    from lerobot_juicer.datagen.experts.pick_and_insert import ExpertConfig
+
+    return peg_env.make_ik(ExpertConfig().ik)  # the experts' IK settings
 
 
 def _wall(gap: bool):
@@ -102,7 +103,7 @@ def test_arm_plan_in_the_scene_is_collision_free(peg_env, checker, ik):
     home = peg_env.data.qpos[peg_env._qadr].copy()
     hole = pose_from_quat(*peg_env.part_poses()["hole_block"])[:3, 3]
     down = np.column_stack([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-    q_goal = ik.solve(make_pose(hole + [0.0, 0.0, 0.06], down), [home[:-1]])
+    q_goal = ik.reach(make_pose(hole + [0.0, 0.0, 0.06], down), [home[:-1]])
     assert q_goal is not None
     gripper = home[-1]
 
@@ -133,7 +134,7 @@ def test_collision_checker_carries_the_held_part_and_ignores_the_grip(peg_env, c
     peg = pose_from_quat(*peg_env.part_poses()["peg"])
     down = np.column_stack([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
     tcp = make_pose(peg[:3, 3] + [0.0, 0.0, 0.06], down)
-    q = ik.solve(tcp, [peg_env.data.qpos[peg_env._qadr][:-1]])
+    q = ik.reach(tcp, [peg_env.data.qpos[peg_env._qadr][:-1]])
     assert q is not None
     q_full = np.append(q, 0.0)
     assert checker.is_valid(q_full)
@@ -268,11 +269,11 @@ def test_prismatic_motion_traces_a_line_with_fixed_orientation():
 
 def test_cartesian_segment_follows_a_straight_line(peg_env, ik):
     q0 = peg_env.data.qpos[peg_env._qadr][:-1]
-    start = ik.forward(q0)
+    start = ik.pose(q0)
     goal = start.copy()
     goal[:3, 3] += [0.03, 0.0, -0.04]  # in the arm's vertical plane: a 5-DoF arm keeps its orientation
     q = cartesian_segment(ik, q0, goal, CartesianConfig(linear_speed=0.05))
-    pts = np.array([ik.forward(x)[:3, 3] for x in q])
+    pts = np.array([ik.pose(x)[:3, 3] for x in q])
     direction = (goal[:3, 3] - start[:3, 3]) / np.linalg.norm(goal[:3, 3] - start[:3, 3])
     rel = pts - start[:3, 3]
     off_line = rel - np.outer(rel @ direction, direction)

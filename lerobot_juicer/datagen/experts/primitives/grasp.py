@@ -14,7 +14,8 @@ import numpy as np
 
 from lerobot_juicer.datagen.experts.primitives.collision import FINGERS, CollisionChecker, CollisionQuery
 from lerobot_juicer.datagen.experts.primitives.geometry import RayCaster, sample_surface
-from lerobot_juicer.datagen.experts.primitives.motions import ArmIK, project_reachable
+from lerobot_juicer.datagen.experts.primitives.motions import project_reachable
+from lerobot_juicer.envs.ik import EndEffectorIK
 from lerobot_juicer.envs.robots import GripperKind, RobotSpec
 from lerobot_juicer.transforms import invert, make_pose, perpendicular, rotation_about, rotation_angle
 
@@ -188,7 +189,7 @@ class FeasibleGrasp:
 def feasible_grasps(
     candidates: list[Grasp],
     world_from_part: np.ndarray,
-    ik: ArmIK,
+    ik: EndEffectorIK,
     checker: CollisionChecker,
     seeds: list[np.ndarray],
     cfg: GraspConfig,
@@ -210,10 +211,10 @@ def feasible_grasps(
             continue
         grasp = replace(grasp, part_from_tcp=invert(world_from_part) @ target)
         pre = grasp.pregrasp(world_from_part, cfg.pregrasp_distance)
-        q_pre = ik.solve(pre, seeds)
+        q_pre = ik.reach(pre, seeds)
         if q_pre is None or not checker.is_valid(np.append(q_pre, g_open)):
             continue
-        q_grasp = ik.solve(grasp.tcp_target(world_from_part), [q_pre])
+        q_grasp = ik.reach(grasp.tcp_target(world_from_part), [q_pre])
         if q_grasp is None:
             continue
         touching = CollisionQuery.allowing(None, (FINGERS, grasp.part))

@@ -1,5 +1,5 @@
-"""Motion primitives below the planner: IK with acceptance checks, straight Cartesian segments,
-gripper segments, and rotating/translating a grasped handle about a joint axis.
+"""Motion primitives below the planner: straight Cartesian segments (through the env's IK,
+`lerobot_juicer.envs.ik`), gripper segments, and rotating/translating a grasped handle about a joint axis.
 
 Everything returns joint waypoints in sim units at the control rate, so an expert composes an
 episode by concatenating segments. Cartesian moves are where contact happens (the last centimetres
@@ -23,45 +23,6 @@ from lerobot_juicer.transforms import (
     pose_distance,
     rotation_about,
 )
-
-
-@dataclass(frozen=True)
-class IKConfig:
-    """When an IK answer counts as reaching the target; 5-DoF arms cannot reach every orientation."""
-
-    position_tol: float = 2e-3  # m
-    rotation_tol: float = np.deg2rad(4.0)  # rad
-    iterations: int = 80
-    orientation_cost: float = 0.5
-
-
-class ArmIK:
-    """`EndEffectorIK` with an acceptance test: a solution either reaches the pose or is None."""
-
-    def __init__(self, robot: RobotSpec, config: IKConfig = IKConfig()):
-        self.robot = robot
-        self.config = config
-        self._ik = EndEffectorIK(
-            robot, iterations=config.iterations, orientation_cost=config.orientation_cost
-        )
-        self.n_arm = len(robot.joints)
-
-    def _full(self, q_arm: np.ndarray) -> np.ndarray:
-        return np.concatenate([q_arm, [0.0]])
-
-    def forward(self, q_arm: np.ndarray) -> np.ndarray:
-        """Tcp pose (4×4, base = world frame) at arm joint values (sim units)."""
-        pos, rot = self._ik.forward(self._full(q_arm))
-        return make_pose(pos, rot)
-
-    def solve(self, target: np.ndarray, seeds: list[np.ndarray]) -> np.ndarray | None:
-        """Arm joints reaching `target` from the first seed that converges, or None."""
-        for seed in seeds:
-            q = self._ik.solve(self._full(seed), target[:3, 3], target[:3, :3])
-            dp, dr = pose_distance(self.forward(q), target)
-            if dp <= self.config.position_tol and dr <= self.config.rotation_tol:
-                return q
-        return None
 
 
 def project_reachable(
@@ -107,7 +68,9 @@ class CartesianConfig:
     max_joint_step: float = 0.15  # rad per control step; more means the IK jumped branches
 
 
-def follow_poses(ik: ArmIK, q_start: np.ndarray, poses: list[np.ndarray], cfg: CartesianConfig) -> np.ndarray:
+def follow_poses(
+    ik: EndEffectorIK, q_start: np.ndarray, poses: list[np.ndarray], cfg: CartesianConfig
+) -> np.ndarray:
     """Arm joints tracking a dense pose sequence, each IK seeded by the previous answer.
 
     Raises:
@@ -115,7 +78,7 @@ def follow_poses(ik: ArmIK, q_start: np.ndarray, poses: list[np.ndarray], cfg: C
     """
     out, q = [], np.asarray(q_start, float)
     for k, pose in enumerate(poses):
-        nxt = ik.solve(pose, [q])
+        nxt = ik.reach(pose, [q])
         if nxt is None:
             raise PlanningFailed(f"Cartesian segment unreachable at step {k}/{len(poses)}")
         if np.max(np.abs(nxt - q)) > cfg.max_joint_step:
@@ -139,10 +102,14 @@ def segment_steps(start: np.ndarray, goal: np.ndarray, cfg: CartesianConfig) -> 
 
 
 def cartesian_segment(
-    ik: ArmIK, q_start: np.ndarray, goal: np.ndarray, cfg: CartesianConfig, start: np.ndarray | None = None
+    ik: EndEffectorIK,
+    q_start: np.ndarray,
+    goal: np.ndarray,
+    cfg: CartesianConfig,
+    start: np.ndarray | None = None,
 ) -> np.ndarray:
     """Joints along the straight line from the tcp pose at `q_start` (or `start`) to `goal`."""
-    start = ik.forward(q_start) if start is None else start
+    start = ik.pose(q_start) if start is None else start
     fractions = smoothstep(segment_steps(start, goal, cfg))
     return follow_poses(ik, q_start, interpolate_poses(start, goal, fractions), cfg)
 
@@ -192,10 +159,10 @@ def joint_motion_poses(start: np.ndarray, motion: JointMotion, n: int) -> list[n
 
 
 def joint_motion_segment(
-    ik: ArmIK, q_start: np.ndarray, motion: JointMotion, cfg: CartesianConfig
+    ik: EndEffectorIK, q_start: np.ndarray, motion: JointMotion, cfg: CartesianConfig
 ) -> np.ndarray:
     """Arm joints that turn/slide a grasped handle through `motion`, paced like Cartesian segments."""
-    start = ik.forward(q_start)
+    start = ik.pose(q_start)
     end = joint_motion_poses(start, motion, 1)[-1]
     arc = abs(motion.amount) * (
         np.linalg.norm(np.cross(np.asarray(motion.axis, float), start[:3, 3] - np.asarray(motion.origin)))

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from lerobot_juicer.datagen.experts.primitives.collision import CollisionChecker, CollisionQuery, HeldPart
-from lerobot_juicer.datagen.experts.primitives.motions import ArmIK, project_reachable
+from lerobot_juicer.datagen.experts.primitives.motions import project_reachable
+from lerobot_juicer.envs.ik import EndEffectorIK
 from lerobot_juicer.envs.tasks.base import Assembly, Symmetry
 from lerobot_juicer.transforms import make_pose, pose_distance, pose_from_quat, rotation_about
 
@@ -79,7 +80,7 @@ def feasible_placements(
     world_from_parent: np.ndarray,
     held: HeldPart,
     gripper_q: float,
-    ik: ArmIK,
+    ik: EndEffectorIK,
     checker: CollisionChecker,
     seeds: list[np.ndarray],
     cfg: PlacementConfig,
@@ -99,10 +100,10 @@ def feasible_placements(
         if place is None:
             continue  # the cheap test first: most symmetric goals are out of a 5-DoF arm's reach
         place, pre = placement_poses(place @ np.linalg.inv(part_from_tcp), part_from_tcp, axis, cfg)
-        q_pre = ik.solve(pre, seeds)
+        q_pre = ik.reach(pre, seeds)
         if q_pre is None or not checker.is_valid(np.append(q_pre, gripper_q), carrying):
             continue
-        q_place = ik.solve(place, [q_pre])
+        q_place = ik.reach(place, [q_pre])
         if q_place is None or not checker.is_valid(np.append(q_place, gripper_q), inserting):
             continue
         out.append(Placement(place, pre, q_place, q_pre))

@@ -1,0 +1,65 @@
+"""One registry entry per task: the expert that performs it and the settings that differ per task."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from lerobot_juicer.datagen.experts.pick_and_insert.expert import PickAndInsertExpert
+from lerobot_juicer.datagen.experts.pick_and_insert.workspace import ExpertConfig
+from lerobot_juicer.datagen.experts.primitives.grasp import GraspConfig
+from lerobot_juicer.datagen.experts.primitives.placement import PlacementConfig
+from lerobot_juicer.datagen.recording.episode import Expert
+
+GRASP_CHOICES = ("canonical", "random")
+EXPERTS: dict[str, Callable[[ExpertConfig], Expert]] = {}
+TASK_CONFIGS: dict[str, ExpertConfig] = {}
+
+
+def register_expert(task: str, config: ExpertConfig | None = None):
+    """Decorator: `factory(config) -> Expert` becomes the expert of `task`, with its default config."""
+
+    def wrap(factory: Callable[[ExpertConfig], Expert]) -> Callable[[ExpertConfig], Expert]:
+        EXPERTS[task] = factory
+        TASK_CONFIGS[task] = config or ExpertConfig()
+        return factory
+
+    return wrap
+
+
+# The standing peg: held near its top, so that the fingers stay above the hole's walls when it is in.
+register_expert("peg_in_hole", ExpertConfig(grasp=GraspConfig(depth=(0.1, 0.25), tcp_setback=(0.15, 0.35))))(
+    PickAndInsertExpert
+)
+# The lying leg: contacts at its axis height (deep), across the diameter; little approach tilt so the
+# fingers straddle it from above; low so the fingertips stay clear of the table.
+register_expert(
+    "one_leg",
+    ExpertConfig(
+        grasp=GraspConfig(depth=(0.42, 0.5), max_tilt=np.deg2rad(45.0), n_points=2500),
+        # Released with its foot inside the socket ring: the small arms cannot hold a leg upright low enough
+        # to push it all the way down.
+        placement=PlacementConfig(release_height=0.008),
+        # Re-aimed with its foot just above the socket's rim: the leg turns a few degrees more in the jaws
+        # on the way down from the pre-place pose, enough to land on the rim.
+        reaim_heights=(0.01,),
+        max_grasps=40,
+    ),
+)(PickAndInsertExpert)
+
+
+def make_expert(task: str, noise: float = 0.0, **overrides: Any) -> Expert:
+    """The registered expert of `task`; `noise` adds smooth detours, `overrides` replace config fields.
+
+    Raises:
+        ValueError: no expert is registered for `task`, or an unknown grasp choice.
+    """
+    if task not in EXPERTS:
+        raise ValueError(f"no expert for task {task!r}; choose one of: {', '.join(EXPERTS)}")
+    choice = overrides.get("grasp_choice", "canonical")
+    if choice not in GRASP_CHOICES:
+        raise ValueError(f"unknown grasp_choice {choice!r}; choose one of: {', '.join(GRASP_CHOICES)}")
+    return EXPERTS[task](replace(TASK_CONFIGS[task], noise=noise, **overrides))
