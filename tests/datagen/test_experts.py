@@ -1,5 +1,6 @@
 """Scripted experts: the registry, a fast success check, and the per-robot × task success rate."""
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -88,6 +89,61 @@ def test_insertion_stops_to_re_aim_at_each_height_and_still_succeeds():
     assert episode.success, episode.metadata
     pre = round(expert.config.placement.approach_distance, 4)  # the pre-place pose, first
     assert calls == [(pre, 0.02, 0.01), (0.02, 0.01), (0.01,)]
+
+
+def _stretched_arm_mjcf(tmp_path, robot, factor: float = 1.15):
+    """The built-in arm's MJCF with the upper arm and the forearm `factor` times as long."""
+    from lerobot_juicer.envs.robots import build_robot_spec
+
+    spec = build_robot_spec(robot)
+    for link, child in (("shoulder_lift", "elbow_flex"), ("elbow_flex", "wrist_flex")):
+        spec.body(child).pos = spec.body(child).pos * factor
+        for geom in spec.body(link).geoms:
+            geom.fromto = geom.fromto * factor
+    path = tmp_path / f"{robot.name}_stretched.xml"
+    path.write_text(spec.to_xml())
+    return path
+
+
+def test_the_expert_plans_with_the_arm_the_env_simulates(tmp_path):
+    """With --env.robot_model, the experts' IK (and the env's ee IK) solve on that MJCF, not the built-in arm."""
+    from lerobot_juicer.datagen.experts.peg_waypoints import GRASP_ROTATION
+    from lerobot_juicer.envs.ik import EndEffectorIK
+    from lerobot_juicer.transforms import make_pose
+
+    robot = ROBOTS["so100"]
+    env = JuicerAssemblyEnv(
+        task="peg_in_hole",
+        robot="so100",
+        obs_type="state",
+        robot_model=str(_stretched_arm_mjcf(tmp_path, robot)),
+    )
+    expert = make_expert("peg_in_hole")
+    # Seed 1: at seed 0 the canonical grasp's fingers, on this longer arm, nudge the peg over on the way
+    # down (the built-in arm's plan misses the peg altogether on seeds 0-2).
+    episode = record_episode(env, expert, seed=1, max_steps=int(env.task_impl.episode_seconds * 30))
+    assert episode.success, episode.metadata
+
+    def reached(q_arm):
+        """The tcp pose the simulated (stretched) arm takes at these arm joints."""
+        env.data.qpos[env._qadr[:-1]] = q_arm
+        mujoco.mj_forward(env.model, env.data)
+        site = env.data.site("robot/tcp")
+        return make_pose(site.xpos, site.xmat.reshape(3, 3))
+
+    env.reset(seed=0)
+    home = env.data.qpos[env._qadr].copy()
+    builtin = EndEffectorIK(robot, config=expert.config.ik)  # the built-in arm's kinematics
+    hole = env.part_poses()["hole_block"][0]
+    for height in (0.06, 0.1):
+        target = make_pose(hole + [0.0, 0.0, height], GRASP_ROTATION)
+        q = expert.ik.reach(target, [home[:-1]])
+        assert q is not None
+        assert pose_distance(reached(q), target)[0] < 2e-3
+        # The env's own ee IK agrees, and the built-in arm's answer lands centimetres off in this one.
+        q_env = env.ik.solve(home, target[:3, 3], target[:3, :3])
+        assert pose_distance(reached(q_env), target)[0] < 2e-3
+        assert pose_distance(reached(builtin.reach(target, [home[:-1]])), target)[0] > 0.01
 
 
 # Every robot built on every task with an expert, at the 80 % target (issue 5): seeds 0-4, no retries.
