@@ -2,8 +2,9 @@
 
     .venv/bin/python benchmarks/bench_experts.py --seeds 10 [--robots so100 koch] [--tasks peg_in_hole]
 
-Runs state-only envs (no rendering) through `record_episode`, the same path dataset generation uses.
-A `PlanningFailed` counts as a failed episode, reported separately.
+Runs state-only envs (no rendering) through `ExpertProducer`, the path `juicer-demos` records with: an
+episode succeeds when its last frame has the part assembled, released and at rest. A `PlanningFailed`
+counts as a failed episode, reported separately.
 """
 
 from __future__ import annotations
@@ -13,30 +14,32 @@ import time
 
 import numpy as np
 
-from lerobot_juicer.datagen.experts.pick_and_insert import EXPERTS, make_expert
+from lerobot_juicer.datagen.demos import ScriptedExpertFactory
+from lerobot_juicer.datagen.experts.pick_and_insert import EXPERTS
 from lerobot_juicer.datagen.recording.episode import PlanningFailed
-from lerobot_juicer.datagen.recording.recorder import record_episode
+from lerobot_juicer.datagen.recording.producers import ExpertProducer
 from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
 from lerobot_juicer.envs.robot_catalog import ROBOTS
 
 
 def run_cell(task: str, robot: str, seeds: int, noise: float) -> dict:
     env = JuicerAssemblyEnv(task=task, robot=robot, obs_type="state")
-    expert = make_expert(task, noise=noise)
-    max_steps = int(env.task_impl.episode_seconds * env.options.fps)
+    producer = ExpertProducer(
+        ScriptedExpertFactory(task, noise), max_steps=int(env.task_impl.episode_seconds * env.options.fps)
+    )
     ok, lengths, plan_times, no_plan = [], [], [], 0
     begin = time.perf_counter()
     for seed in range(seeds):
         try:
-            episode = record_episode(env, expert, seed=seed, max_steps=max_steps)
+            episode = producer(env, seed)
         except PlanningFailed:
             no_plan += 1
             ok.append(False)
-            plan_times.append(expert.planning_time)
+            plan_times.append(producer._expert.planning_time)
             continue
         ok.append(episode.success)
         lengths.append(len(episode))
-        plan_times.append(expert.planning_time)
+        plan_times.append(producer._expert.planning_time)
     return {
         "success": float(np.mean(ok)),
         "length": float(np.mean(lengths)) if lengths else float("nan"),
