@@ -1,16 +1,18 @@
 """`JuicerAssemblyEnv`: a gymnasium env that speaks LeRobot's env contract and real-robot units.
 
 Observation `pixels: {front, wrist}` (uint8 HWC), `agent_pos` (joint positions in the follower's units),
-optionally `environment_state` (part poses). Every step reports `info["is_success"]`. The full
-simulation state is a flat array (`get_state` / `set_state`) so that augmentation, teleop undo and
-verify-and-retry can return to any recorded moment and replay it bit for bit.
+optionally `environment_state` (part poses). Every step reports `info["is_success"]`: every part in
+place, let go (no robot geom touches it) and at rest (`AssemblyTask.assembled`), so an episode that
+terminates on success has released its part. The full simulation state is a flat array (`get_state` /
+`set_state`) so that augmentation, teleop undo and verify-and-retry can return to any recorded moment
+and replay it bit for bit.
 """
 
 from __future__ import annotations
 
 import logging
 from enum import StrEnum
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import mujoco
@@ -23,6 +25,9 @@ from lerobot_juicer.envs.scene import CAMERAS, SceneOptions, build_scene
 from lerobot_juicer.envs.tasks import Randomness, get_task_class
 from lerobot_juicer.envs.tasks.base import PART_PREFIX, body_pose
 from lerobot_juicer.seeding import DOMAIN_RANDOMIZATION, purpose_rng
+
+if TYPE_CHECKING:
+    from lerobot_juicer.envs.ik import EndEffectorIK, IKConfig
 
 logger = logging.getLogger(__name__)
 
@@ -122,6 +127,11 @@ class JuicerAssemblyEnv(gym.Env):
             p.name: np.flatnonzero(self.model.geom_bodyid == self.model.body(PART_PREFIX + p.name).id)
             for p in self.task_impl.parts
         }
+        # Every geom of the arm and its gripper: a part they touch is held (or pushed), not assembled.
+        self._robot_geoms = np.array(
+            [self.model.body(int(b)).name.startswith(ROBOT_PREFIX) for b in self.model.geom_bodyid],
+            dtype=bool,
+        )
         self._ik = None
         self._warned_bad_action = False
         self._failure: str | None = None
@@ -272,7 +282,7 @@ class JuicerAssemblyEnv(gym.Env):
 
     def scene_description(self) -> dict[str, Any]:
         """The scene as a tree (objects → parts → joints, with activation states) for language tools."""
-        assembled = self.task_impl.assembled(self.model, self.data)
+        assembled = self.task_impl.assembled(self.model, self.data, self._robot_geoms)
         parts = []
         for p in self.task_impl.parts:
             pos, quat = body_pose(self.model, self.data, p.name)
@@ -358,13 +368,18 @@ class JuicerAssemblyEnv(gym.Env):
         return self._ee_command()
 
     @property
-    def ik(self):
-        """End-effector IK on a robot-only copy of the arm (built on first use)."""
+    def ik(self) -> EndEffectorIK:
+        """The IK of `ee` actions and teleop, on a robot-only copy of the simulated arm (built on first use)."""
         if self._ik is None:
-            from lerobot_juicer.envs.ik import EndEffectorIK
-
-            self._ik = EndEffectorIK(self.robot, robot_model=self.options.robot_model)
+            self._ik = self.make_ik()
         return self._ik
+
+    def make_ik(self, config: IKConfig | None = None) -> EndEffectorIK:
+        """A new IK solver on the arm this env simulates (the built-in one or `robot_model`), e.g. with a
+        planner's iteration count and tolerances."""
+        from lerobot_juicer.envs.ik import EndEffectorIK, IKConfig
+
+        return EndEffectorIK(self.robot, self.options.robot_model, config or IKConfig())
 
     def joint_target_for_pose(self, position: np.ndarray, rotation: np.ndarray, gripper: float) -> np.ndarray:
         """Joint targets in real units that put the tcp at a pose (base frame), solved from the current
@@ -412,7 +427,11 @@ class JuicerAssemblyEnv(gym.Env):
         return obs
 
     def _info(self) -> dict[str, Any]:
-        assembled = self.task_impl.assembled(self.model, self.data) if self._failure is None else [False]
+        assembled = (
+            self.task_impl.assembled(self.model, self.data, self._robot_geoms)
+            if self._failure is None
+            else [False]
+        )
         n = len(self.task_impl.assemblies)
         info = {
             "is_success": bool(self._failure is None and all(assembled)),
