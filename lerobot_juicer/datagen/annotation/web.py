@@ -112,7 +112,7 @@ class AnnotationSession:
             if key in self._frames:
                 self._frames.move_to_end(key)
                 return self._frames[key]
-            data = _encode_jpeg(tile(self.pictures.images(self._global_index(episode, frame)), axis=1))
+            data = encode_jpeg(tile(self.pictures.images(self._global_index(episode, frame)), axis=1))
             self._frames[key] = data
             if len(self._frames) > FRAME_CACHE_SIZE:
                 self._frames.popitem(last=False)
@@ -148,7 +148,7 @@ class AnnotationSession:
         return int(row["dataset_from_index"]) + frame
 
 
-def _encode_jpeg(image: np.ndarray) -> bytes:
+def encode_jpeg(image: np.ndarray) -> bytes:
     """One JPEG of all cameras in a row, so a step is one request."""
     from PIL import Image
 
@@ -287,10 +287,6 @@ class LocalPageServer(ThreadingHTTPServer):
         super().__init__((host, port), handler)
         self.allowed_hosts = {"127.0.0.1", "localhost", "::1", host}
 
-    def server_close(self) -> None:
-        super().server_close()
-        self.session.close()
-
     @property
     def url(self) -> str:
         host, port = self.server_address[:2]
@@ -303,3 +299,7 @@ class AnnotateServer(LocalPageServer):
     def __init__(self, session: AnnotationSession, host: str, port: int):
         super().__init__(AnnotateHandler, host, port)
         self.session = session
+
+    def server_close(self) -> None:
+        super().server_close()
+        self.session.close()  # its renderer thread, for datasets drawn from their sim_state

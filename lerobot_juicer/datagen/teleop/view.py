@@ -29,8 +29,9 @@ from lerobot_juicer.datagen.annotation.web import (
     LocalPageHandler,
     LocalPageServer,
     RequestError,
-    _encode_side_by_side,
+    encode_jpeg,
 )
+from lerobot_juicer.datagen.dataset.pictures import tile
 from lerobot_juicer.datagen.teleop.commands import KeySource, describe_keymap
 from lerobot_juicer.datagen.teleop.devices import BrowserKeys, TeleopUnavailableError
 
@@ -90,7 +91,7 @@ class FrameBoard:
             if self._seq <= seq or self._images is None:
                 return None
             if self._jpeg is None:
-                self._jpeg = _encode_side_by_side(self._images)
+                self._jpeg = encode_jpeg(tile(self._images, axis=1))
             return self._seq, self._jpeg, self._caption
 
     def close(self) -> None:
