@@ -1,69 +1,519 @@
-"""JUICER Fig. 4/5 at CPU scale: DP-BC with 10 demos, +TA, +CI, +TA&CI, and DP-BC with 50 demos.
+"""JUICER Fig. 4/5 at CPU scale: DP-BC with 10 demos, +TA, +CI, +TA&CI, DP-BC with 50 demos, and two
+visuomotor cells, measured one (condition, seed) cell at a time.
 
-    .venv/bin/python benchmarks/data_efficiency.py --task peg_in_hole --seeds 0 1 2 --eval_episodes 50
+    python benchmarks/data_efficiency.py --task peg_in_hole --conditions taci --seeds 0 --eval_episodes 50
+    python benchmarks/data_efficiency.py --report
 
-Each condition is a `juicer-pipeline` run with the quick preset's policy and training sizes; augmentation
-(TA) and collect-and-infer (CI) are switched by their episode counts. Every condition's success is its
-final evaluation, after the second training round: without CI that round fine-tunes on the same data,
-so all conditions get the same number of training steps and CI is not credited for extra training.
-Runs resume (each is a resumable pipeline folder), so an interrupted benchmark continues where it
-stopped; `--conditions` picks a subset. Prints mean and max success per condition over the seeds.
-Expect about 15 minutes per condition and seed on a 2-core CPU.
+Each cell is a `juicer-pipeline` run with its condition's preset (`quick`: joints + part poses;
+`quick_pixels`: joints + both cameras at 64², no part poses); augmentation (TA) and collect-and-infer
+(CI) are switched by their episode counts. A cell's success is its final evaluation, after the second
+training round: without CI that round fine-tunes on the same data, so every condition gets the same
+number of training steps and CI is not credited for extra training.
+
+A finished cell is written at once, atomically, to `<results_dir>/<task>_<condition>_s<seed>.json`
+(`--commit` also commits that file). A rerun skips cells whose file holds the same settings and refuses,
+naming the field, a file whose settings differ; a cell stopped midway resumes from its pipeline folder
+under `--output_dir`, whose name carries a digest of the settings. `--report` reads the JSON files alone
+and writes `table.md` and `table.png` next to them: mean, min and max success over seeds and a 95 %
+Wilson interval on the pooled successes of each condition.
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
+import hashlib
+import inspect
+import json
 import logging
+import math
+import os
+import shlex
+import subprocess
+import sys
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-CONDITIONS = {
-    "DP-BC, 10 demos": {"demos": 10, "augment": 0, "harvest_episodes": 0},
-    "+TA": {"demos": 10, "harvest_episodes": 0},
-    "+CI": {"demos": 10, "augment": 0},
-    "+TA&CI": {"demos": 10},
-    "DP-BC, 50 demos": {"demos": 50, "augment": 0, "harvest_episodes": 0},
+if TYPE_CHECKING:
+    from lerobot_juicer.pipeline.loop import PipelineConfig
+
+REPO = Path(__file__).resolve().parents[1]
+RESULTS_DIR = REPO / "benchmarks" / "results" / "data_efficiency"
+# Sizes the hidden debug flags may shrink; a condition's zero (its method switched off) stays zero.
+SIZE_FLAGS = ("demos", "augment", "harvest_episodes", "train_steps", "retrain_steps")
+# Execution details that do not change what a cell measures, left out of its settings.
+NOT_SETTINGS = ("num_workers",)
+Z_95 = 1.959963984540054  # standard normal quantile of 0.975
+
+
+@dataclass(frozen=True)
+class Condition:
+    label: str
+    # A `lerobot_juicer.pipeline.loop.PRESETS` name: observations, policy and training sizes.
+    preset: str = "quick"
+    # Sizes overriding the preset's; augment=0 switches TA off, harvest_episodes=0 switches CI off.
+    sizes: dict[str, int] = field(default_factory=dict)
+
+
+BC = {"augment": 0, "harvest_episodes": 0}
+CONDITIONS: dict[str, Condition] = {
+    "bc10": Condition("DP-BC, 10 demos", sizes={"demos": 10, **BC}),
+    "ta": Condition("+TA", sizes={"demos": 10, "harvest_episodes": 0}),
+    "ci": Condition("+CI", sizes={"demos": 10, "augment": 0}),
+    "taci": Condition("+TA&CI", sizes={"demos": 10}),
+    "bc50": Condition("DP-BC, 50 demos", sizes={"demos": 50, **BC}),
+    "bc10_pixels": Condition("DP-BC, 10 demos (cameras)", "quick_pixels", {"demos": 10, **BC}),
+    "taci_pixels": Condition("+TA&CI (cameras)", "quick_pixels", {"demos": 10}),
+}
+
+OBSERVATIONS = {
+    "state": "joints + part poses",
+    "pixels_agent_pos": "joints + 2 cameras {size}²",
+    "pixels_agent_pos_environment_state": "joints + part poses + 2 cameras {size}²",
 }
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+class MixedResultsError(ValueError):
+    """Result files that must not be pooled or overwritten: their settings differ."""
+
+
+class GitError(RuntimeError):
+    """`--commit` could not commit a finished cell's file (the file itself is written)."""
+
+
+# ---- cell settings and result files -------------------------------------------------------------
+
+
+def task_version(task: str) -> str:
+    """Digest of the code of the task's own module (its parts, sizes, assemblies, layout and success
+    terms); the helpers it shares with other tasks are not part of it."""
+    from lerobot_juicer.envs.tasks import get_task_class
+
+    return code_digest(inspect.getsource(sys.modules[get_task_class(task).__module__]))
+
+
+def code_digest(source: str) -> str:
+    """Digest of Python code as parsed: comments, docstrings and formatting do not change it."""
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        first = body[0] if isinstance(body, list) and body else None
+        if isinstance(first, ast.Expr) and isinstance(getattr(first.value, "value", None), str):
+            node.body = body[1:]
+    return hashlib.sha256(ast.dump(tree).encode()).hexdigest()[:12]
+
+
+@dataclass
+class Cell:
+    condition: str
+    pipeline: PipelineConfig  # its output_dir is set when the cell runs
+    settings: dict
+
+    @property
+    def name(self) -> str:
+        return f"{self.settings['task']}_{self.condition}_s{self.settings['seed']}"
+
+    def digest(self) -> str:
+        return hashlib.sha256(json.dumps(self.settings, sort_keys=True).encode()).hexdigest()[:10]
+
+
+def make_cell(
+    condition: str, task: str, robot: str, seed: int, eval_episodes: int, shrink: dict | None = None
+) -> Cell:
+    """The pipeline config of one cell and its settings: everything its success depends on."""
+    from lerobot_juicer.pipeline.loop import PipelineConfig, PipelineEnvConfig
+
+    if condition not in CONDITIONS:
+        raise ValueError(f"unknown condition {condition!r}; choose one of: {', '.join(CONDITIONS)}")
+    cond = CONDITIONS[condition]
+    sizes = dict(cond.sizes)
+    for key, value in (shrink or {}).items():
+        if key not in SIZE_FLAGS:
+            raise ValueError(f"--{key} is not a size of a cell; sizes: {', '.join(SIZE_FLAGS)}")
+        if sizes.get(key) != 0:
+            sizes[key] = value
+    cfg = PipelineConfig(
+        env=PipelineEnvConfig(task=task, robot=robot),
+        preset=cond.preset,
+        seed=seed,
+        eval_episodes=eval_episodes,
+        **sizes,
     )
+    resolved = {k: v for k, v in asdict(cfg.sizes()).items() if k not in NOT_SETTINGS}
+    settings = {
+        "condition": condition,
+        "seed": seed,
+        "task": task,
+        "task_version": task_version(task),
+        "robot": robot,
+        "preset": cond.preset,
+        **resolved,
+    }
+    return Cell(condition, cfg, json.loads(json.dumps(settings)))  # tuples as JSON lists, as read back
+
+
+def first_difference(stored: dict, current: dict) -> str | None:
+    """'field: stored value vs current value' for the first setting that differs, or None."""
+    for key in [*stored, *(k for k in current if k not in stored)]:
+        if stored.get(key, "absent") != current.get(key, "absent"):
+            return f"{key}: {stored.get(key, 'absent')!r} vs {current.get(key, 'absent')!r}"
+    return None
+
+
+REQUIRED = {
+    "settings": ("condition", "seed", "task", "task_version", "robot", "obs_type", "eval_episodes"),
+    "result": ("successes", "episodes", "demos", "augmentations", "rollouts_kept"),
+    "provenance": ("git_commit", "command"),
+}
+
+
+def read_result(path: Path) -> dict:
+    try:
+        record = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as e:
+        raise ValueError(f"{path} is not a data-efficiency result file ({e})") from e
+    missing = [
+        f"{part}.{key}"
+        for part, keys in REQUIRED.items()
+        for key in keys
+        if not isinstance(record, dict) or key not in (record.get(part) or {})
+    ]
+    if missing:
+        raise ValueError(f"{path} is not a data-efficiency result file (missing {', '.join(missing)})")
+    return record
+
+
+def is_done(path: Path, settings: dict) -> bool:
+    """True when `path` holds this cell's result; raises when it holds a cell run with other settings."""
+    if not path.exists():
+        return False
+    diff = first_difference(read_result(path)["settings"], settings)
+    if diff:
+        raise MixedResultsError(
+            f"{path.name} was run with other settings ({diff}, file vs this run); "
+            "move it away or use another --results_dir"
+        )
+    return True
+
+
+def write_atomic(path: Path, record: dict) -> None:
+    """The file appears whole or not at all: written beside it, flushed, then renamed over it."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w") as f:
+        f.write(json.dumps(record, indent=1) + "\n")
+        f.flush()
+        os.fsync(f.fileno())
+    tmp.replace(path)
+
+
+def cell_result(state: dict) -> dict:
+    """What a finished pipeline state says about the cell: data it trained on and its final success."""
+    final, first = state["eval_2"], state["eval_1"]
+    return {
+        "successes": round(final["success"] * final["episodes"]),
+        "episodes": final["episodes"],
+        "round1_successes": round(first["success"] * first["episodes"]),
+        "demos": state["demos"]["episodes"],
+        "augmentations": state["augment"]["episodes"],
+        "rollouts_run": state["harvest"].get("rollouts", 0),
+        "rollouts_kept": state["harvest"]["episodes"],
+        "training_steps": state["train_1"]["steps"] + state["train_2"]["steps"],
+        "training_frames": state["train_2"]["frames"],
+    }
+
+
+def _git(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(["git", "-C", str(REPO), *args], capture_output=True, text=True)
+
+
+def git_provenance() -> dict:
+    """The commit the cell ran from, and whether tracked files outside the results differed from it."""
+    head = _git("rev-parse", "HEAD")
+    if head.returncode != 0:
+        return {"git_commit": None, "git_dirty": None}
+    rel = RESULTS_DIR.relative_to(REPO).as_posix()
+    status = _git("status", "--porcelain", "--untracked-files=no", "--", ".", f":(exclude){rel}")
+    return {"git_commit": head.stdout.strip(), "git_dirty": bool(status.stdout.strip())}
+
+
+def commit_file(path: Path, message: str) -> None:
+    """Commit `path` alone (other staged changes stay staged); nothing to do when it is committed."""
+    if not _git("status", "--porcelain", "--", str(path)).stdout.strip():
+        return
+    for args in (("add", "--", str(path)), ("commit", "-q", "-m", message, "--", str(path))):
+        proc = _git(*args)
+        if proc.returncode != 0:
+            raise GitError(f"git {args[0]} {path.name} failed: {proc.stderr.strip() or proc.stdout.strip()}")
+
+
+def cell_command(cell: Cell, shrink: dict) -> str:
+    """The command that reruns exactly this cell (relative to the repository, no local paths)."""
+    s = cell.settings
+    words = ["python", "benchmarks/data_efficiency.py", "--task", s["task"], "--robot", s["robot"]]
+    words += [
+        "--conditions",
+        cell.condition,
+        "--seeds",
+        str(s["seed"]),
+        "--eval_episodes",
+        str(s["eval_episodes"]),
+    ]
+    for key, value in shrink.items():
+        words += [f"--{key}", str(value)]
+    return shlex.join(words)
+
+
+def run_cell(cell: Cell, results_dir: Path, output_dir: Path, shrink: dict, commit: bool) -> dict:
+    from lerobot_juicer.pipeline.loop import run
+
+    provenance = git_provenance()
+    state = run(replace(cell.pipeline, output_dir=output_dir / f"{cell.name}_{cell.digest()}"))
+    record = {
+        "label": CONDITIONS[cell.condition].label,
+        "settings": cell.settings,
+        "result": cell_result(state),
+        "provenance": {**provenance, "command": cell_command(cell, shrink)},
+    }
+    path = results_dir / f"{cell.name}.json"
+    write_atomic(path, record)
+    if commit:
+        r = record["result"]
+        commit_file(path, f"data_efficiency: {cell.name}: {r['successes']}/{r['episodes']} successes")
+    return record
+
+
+# ---- the table ----------------------------------------------------------------------------------
+
+
+def wilson_interval(successes: int, episodes: int, z: float = Z_95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (no continuity correction)."""
+    if episodes <= 0 or not 0 <= successes <= episodes:
+        raise ValueError(f"need 0 <= successes <= episodes and episodes > 0, got {successes}/{episodes}")
+    p, z2 = successes / episodes, z * z
+    denom = 1 + z2 / episodes
+    centre = (p + z2 / (2 * episodes)) / denom
+    half = z * math.sqrt(p * (1 - p) / episodes + z2 / (4 * episodes**2)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclass
+class Row:
+    """One condition's cells pooled: every setting but the seed is shared (checked on building)."""
+
+    condition: str
+    records: list[dict]
+
+    @property
+    def label(self) -> str:
+        cond = CONDITIONS.get(self.condition)
+        return cond.label if cond else self.records[0].get("label", self.condition)
+
+    @property
+    def settings(self) -> dict:
+        return self.records[0]["settings"]
+
+    def rates(self) -> list[float]:
+        return [r["result"]["successes"] / r["result"]["episodes"] for r in self.records]
+
+    def pooled(self) -> tuple[int, int]:
+        return (
+            sum(r["result"]["successes"] for r in self.records),
+            sum(r["result"]["episodes"] for r in self.records),
+        )
+
+
+def group_rows(records: dict[str, dict]) -> dict[tuple[str, str, str], list[Row]]:
+    """Sections (task, task version, robot) of rows in CONDITIONS order; refuses rows whose cells differ
+    in a setting other than the seed, or hold one seed twice."""
+    by_row: dict[tuple, dict[str, dict]] = {}
+    for name, record in sorted(records.items()):
+        s = record["settings"]
+        by_row.setdefault((s["task"], s["task_version"], s["robot"], s["condition"]), {})[name] = record
+    order = {c: i for i, c in enumerate(CONDITIONS)}
+    sections: dict[tuple[str, str, str], list[Row]] = {}
+    for key in sorted(by_row, key=lambda k: (k[:3], order.get(k[3], len(order)), k[3])):
+        cells = by_row[key]
+        (first_name, first), *rest = cells.items()
+        seeds = [first["settings"]["seed"]]
+        for name, record in rest:
+            diff = first_difference({**first["settings"], "seed": None}, {**record["settings"], "seed": None})
+            if diff:
+                raise MixedResultsError(f"{first_name} and {name} differ in {diff}; they cannot be pooled")
+            if record["settings"]["seed"] in seeds:
+                raise MixedResultsError(f"{name} repeats seed {record['settings']['seed']} of its condition")
+            seeds.append(record["settings"]["seed"])
+        sections.setdefault(key[:3], []).append(Row(key[3], list(cells.values())))
+    return sections
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.0f} %"
+
+
+def _mean_text(values: list[float]) -> str:
+    mean = sum(values) / len(values)
+    return f"{mean:.0f}" if len(set(values)) == 1 else f"{mean:.1f}"
+
+
+def _distinct(values) -> str:
+    return " / ".join(dict.fromkeys(str(v) for v in values))
+
+
+def markdown_table(sections: dict[tuple[str, str, str], list[Row]], n_files: int) -> str:
+    lines = [
+        f"Generated by `python benchmarks/data_efficiency.py --report` from {n_files} result files.",
+        "Success is the final evaluation after both training rounds; the interval is a 95 % Wilson "
+        "interval on the successes pooled over seeds.",
+        "",
+    ]
+    for (task, version, robot), rows in sections.items():
+        records = [rec for row in rows for rec in row.records]
+        steps = _distinct(
+            f"{r['settings']['train_steps']} + {r['settings']['retrain_steps']}" for r in records
+        )
+        commits = _distinct((r["provenance"].get("git_commit") or "unknown")[:7] for r in records)
+        lines += [
+            f"### {task} on {robot} (task version {version})",
+            "",
+            f"Training steps {steps}, batch {_distinct(r['settings']['batch_size'] for r in records)}; "
+            f"{_distinct(r['settings']['eval_episodes'] for r in records)} evaluation episodes per seed; "
+            f"commits {commits}.",
+            "",
+            "| condition | observations | demos + augmented + rollouts kept | seeds | mean | min | max "
+            "| successes | 95 % interval |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for row in rows:
+            rates, (k, n) = row.rates(), row.pooled()
+            lo, hi = wilson_interval(k, n)
+            data = " + ".join(
+                _mean_text([rec["result"][key] for rec in row.records])
+                for key in ("demos", "augmentations", "rollouts_kept")
+            )
+            obs = OBSERVATIONS.get(row.settings["obs_type"], row.settings["obs_type"])
+            seeds = ", ".join(str(rec["settings"]["seed"]) for rec in row.records)
+            lines.append(
+                f"| {row.label} | {obs.format(size=row.settings['image_size'])} | {data} | {seeds} "
+                f"| {_pct(sum(rates) / len(rates))} | {_pct(min(rates))} | {_pct(max(rates))} "
+                f"| {k}/{n} | {_pct(lo)} – {_pct(hi)} |"
+            )
+        lines.append("")
+    return "\n".join(lines)
+
+
+def plot_table(sections: dict[tuple[str, str, str], list[Row]], path: Path) -> None:
+    """Bars of pooled success per condition with Wilson whiskers and each seed as a dot (JUICER Fig. 4)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(
+        1,
+        len(sections),
+        figsize=(1.3 + 1.1 * max(len(r) for r in sections.values()), 3.6),
+        dpi=120,
+        squeeze=False,
+        sharey=True,
+    )
+    for ax, ((task, _, robot), rows) in zip(axes[0], sections.items(), strict=True):
+        centres, errors = [], [[], []]
+        for row in rows:
+            k, n = row.pooled()
+            lo, hi = wilson_interval(k, n)
+            centres.append(100 * k / n)
+            errors[0].append(100 * (k / n - lo))
+            errors[1].append(100 * (hi - k / n))
+        x = range(len(rows))
+        colours = ["#55A868" if r.settings["obs_type"] == "state" else "#4C72B0" for r in rows]
+        ax.bar(x, centres, color=colours, alpha=0.85)
+        ax.errorbar(x, centres, yerr=errors, fmt="none", ecolor="black", capsize=4, label="95 % Wilson")
+        for i, row in enumerate(rows):
+            rates = [100 * v for v in row.rates()]
+            spread = [i - 0.25 + 0.5 * (j + 0.5) / len(rates) for j in range(len(rates))]
+            ax.plot(spread, rates, "o", color="#C44E52", markersize=3, label="seeds" if i == 0 else None)
+        ax.set_xticks(list(x), [r.label.replace(", ", ",\n").replace(" (", "\n(") for r in rows], fontsize=7)
+        ax.set_title(f"{task} on {robot}", fontsize=9)
+        ax.set_ylim(0, 105)
+    axes[0][0].set_ylabel("success over pooled seeds (%)")
+    axes[0][0].legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def load_results(results_dir: Path) -> dict[str, dict]:
+    return {p.name: read_result(p) for p in sorted(Path(results_dir).glob("*.json"))}
+
+
+def write_report(results_dir: Path) -> tuple[Path, Path]:
+    records = load_results(results_dir)
+    if not records:
+        raise ValueError(f"no result files (*.json) in {results_dir}")
+    sections = group_rows(records)
+    md, png = Path(results_dir) / "table.md", Path(results_dir) / "table.png"
+    md.write_text(markdown_table(sections, len(records)))
+    plot_table(sections, png)
+    return md, png
+
+
+# ---- command line -------------------------------------------------------------------------------
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="conditions: " + "; ".join(f"{k} = {c.label}" for k, c in CONDITIONS.items()),
+    )
+    parser.add_argument("--report", action="store_true", help="write table.md and table.png, run nothing")
     parser.add_argument("--task", default="peg_in_hole")
     parser.add_argument("--robot", default="so100")
+    parser.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS))
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--eval_episodes", type=int, default=50)
+    parser.add_argument("--results_dir", type=Path, default=RESULTS_DIR)
     parser.add_argument("--output_dir", type=Path, default=Path("outputs/data_efficiency"))
-    parser.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS))
-    args = parser.parse_args()
+    parser.add_argument("--commit", action="store_true", help="git-commit each finished cell's file")
+    for key in SIZE_FLAGS:  # debugging only: shrink every cell (recorded in its settings and command)
+        parser.add_argument(f"--{key}", type=int, help=argparse.SUPPRESS)
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
+    if args.report:
+        try:
+            md, png = write_report(args.results_dir)
+        except ValueError as e:
+            sys.exit(f"error: {e}")
+        print(f"wrote {md} and {png}")
+        return
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     logging.getLogger("lerobot").setLevel(logging.WARNING)
-
-    from lerobot_juicer.pipeline.loop import PipelineConfig, PipelineEnvConfig, run
-
-    results: dict[str, list[float]] = {}
-    for name in args.conditions:
-        overrides = CONDITIONS[name]
-        for seed in args.seeds:
-            slug = name.replace(" ", "").replace(",", "_").replace("&", "and").replace("+", "plus")
-            cfg = PipelineConfig(
-                env=PipelineEnvConfig(task=args.task, robot=args.robot),
-                preset="quick",
-                seed=seed,
-                eval_episodes=args.eval_episodes,
-                output_dir=args.output_dir / f"{slug}_s{seed}",
-                **overrides,
-            )
-            state = run(cfg)
-            results.setdefault(name, []).append(100 * state["eval_2"]["success"])
-            print(f"{name} seed {seed}: {results[name][-1]:.0f}%")
-    print(
-        f"\n{args.task} on {args.robot}, quick preset, {args.eval_episodes} evaluation episodes, seeds {args.seeds}"
-    )
-    print(f"{'condition':<18} | {'mean success':>12} | {'max success':>11}")
-    for name, values in results.items():
-        print(f"{name:<18} | {sum(values) / len(values):>11.1f}% | {max(values):>10.1f}%")
+    shrink = {k: getattr(args, k) for k in SIZE_FLAGS if getattr(args, k) is not None}
+    try:  # every planned cell is checked before the first one runs
+        cells = [
+            make_cell(c, args.task, args.robot, seed, args.eval_episodes, shrink)
+            for c in args.conditions
+            for seed in args.seeds
+        ]
+        todo = [c for c in cells if not is_done(args.results_dir / f"{c.name}.json", c.settings)]
+    except ValueError as e:
+        sys.exit(f"error: {e}")
+    try:
+        for cell in cells:
+            if cell not in todo:
+                print(f"{cell.name}: done earlier, skipped")
+                if args.commit:
+                    commit_file(args.results_dir / f"{cell.name}.json", f"data_efficiency: {cell.name}")
+        for cell in todo:
+            r = run_cell(cell, args.results_dir, args.output_dir, shrink, args.commit)["result"]
+            print(f"{cell.name}: {r['successes']}/{r['episodes']} successes")
+    except GitError as e:
+        sys.exit(f"error: {e}")
 
 
 if __name__ == "__main__":

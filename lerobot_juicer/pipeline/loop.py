@@ -89,6 +89,13 @@ PRESETS: dict[str, Preset] = {
         policy_args=("--policy.use_ema=true", "--policy.use_language=false"),
     ),
 }
+# The quick sizes seen through both cameras (64², one ResNet each) and the joints, without the part
+# poses of `environment_state`: what a policy on a real arm could see.
+PRESETS["quick_pixels"] = replace(
+    PRESETS["quick"],
+    obs_type="pixels_agent_pos",
+    policy_args=tuple(a for a in PRESETS["quick"].policy_args if not a.startswith("--policy.cameras=")),
+)
 
 
 @dataclass
@@ -109,7 +116,7 @@ class PipelineEnvConfig:
 @dataclass
 class PipelineConfig:
     env: PipelineEnvConfig = field(default_factory=PipelineEnvConfig)
-    # quick (CPU, minutes) or paper (JUICER's sizes, GPU).
+    # quick (CPU, minutes; quick_pixels: the same through the cameras) or paper (JUICER's sizes, GPU).
     preset: str = "quick"
     output_dir: Path = Path("outputs/pipeline")
     seed: int = 0
