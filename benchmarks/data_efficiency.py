@@ -240,12 +240,14 @@ def git_provenance() -> dict:
 
 def commit_file(path: Path, message: str) -> None:
     """Commit `path` alone (other staged changes stay staged); nothing to do when it is committed."""
-    if not _git("status", "--porcelain", "--", str(path)).stdout.strip():
+    status = _git("status", "--porcelain", "--ignored", "--", str(path))
+    if status.returncode == 0 and not status.stdout.strip():
         return
     for args in (("add", "--", str(path)), ("commit", "-q", "-m", message, "--", str(path))):
         proc = _git(*args)
         if proc.returncode != 0:
-            raise GitError(f"git {args[0]} {path.name} failed: {proc.stderr.strip() or proc.stdout.strip()}")
+            why = (proc.stderr.strip() or proc.stdout.strip() or f"exit {proc.returncode}").splitlines()[0]
+            raise GitError(f"git {args[0]} {path.name} failed: {why}")
 
 
 def cell_command(cell: Cell, shrink: dict) -> str:

@@ -151,3 +151,9 @@ def test_commit_commits_only_the_cell_file(tmp_path, monkeypatch):
     de.commit_file(path, "again")  # committed already: nothing to do
     count = subprocess.run([*git, "rev-list", "--count", "HEAD"], capture_output=True, text=True).stdout
     assert count.strip() == "1"
+    (tmp_path / ".gitignore").write_text("outputs/\n")
+    ignored = tmp_path / "outputs" / "peg_in_hole_bc10_s1.json"
+    ignored.parent.mkdir()
+    ignored.write_text("{}")
+    with pytest.raises(de.GitError, match="git add peg_in_hole_bc10_s1.json failed: .*ignored"):
+        de.commit_file(ignored, "not committed")
