@@ -240,6 +240,7 @@ def git_provenance() -> dict:
 
 def commit_file(path: Path, message: str) -> None:
     """Commit `path` alone (other staged changes stay staged); nothing to do when it is committed."""
+    path = Path(path).resolve()  # git runs in REPO, whatever the working directory
     status = _git("status", "--porcelain", "--ignored", "--", str(path))
     if status.returncode == 0 and not status.stdout.strip():
         return
