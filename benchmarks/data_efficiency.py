@@ -229,7 +229,8 @@ def _git(*args: str) -> subprocess.CompletedProcess:
 
 
 def git_provenance() -> dict:
-    """The commit the cell ran from, and whether tracked files outside the results differed from it."""
+    """The commit of the run that finishes a cell (a resumed cell: of its last run), and whether tracked
+    files outside the results differed from it."""
     head = _git("rev-parse", "HEAD")
     if head.returncode != 0:
         return {"git_commit": None, "git_dirty": None}
