@@ -14,12 +14,15 @@ from __future__ import annotations
 import json
 import logging
 import shutil
-import subprocess
 import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+
+from lerobot_juicer.datagen.dataset.fingerprint import canonical, describe, differing_fields
+from lerobot_juicer.errors import UserError
+from lerobot_juicer.processes import run_child
 
 logger = logging.getLogger(__name__)
 
@@ -255,12 +258,12 @@ def _merge(ctx: Context, name: str, parts: list[str]) -> tuple[str, Path]:
 
 
 def _lerobot(script: str, args: list[str], log: Path) -> None:
+    """Run a LeRobot command; it never outlives the pipeline (`run_child`)."""
     exe = Path(sys.executable).with_name(script)
-    with log.open("w") as f:
-        proc = subprocess.run([str(exe), *args], stdout=f, stderr=subprocess.STDOUT)
-    if proc.returncode != 0:
+    code = run_child([str(exe), *args], log)
+    if code != 0:
         tail = "".join(log.read_text().splitlines(keepends=True)[-30:])
-        raise RuntimeError(f"{script} failed (exit {proc.returncode}); last lines of {log}:\n{tail}")
+        raise RuntimeError(f"{script} failed (exit {code}); last lines of {log}:\n{tail}")
 
 
 def _train(ctx: Context, name: str, dataset: str, steps: int, init_from: str | None = None) -> dict:
@@ -381,6 +384,17 @@ STAGES: list[tuple[str, Callable[[Context], dict]]] = [
 ]
 
 
+class ConfigChangedError(UserError):
+    """A rerun asked to resume a pipeline folder started with another config."""
+
+
+def config_record(cfg: PipelineConfig) -> dict:
+    """What a pipeline's results depend on: every flag but where it runs and whether it restarts, and
+    the stage sizes they resolve to. A rerun resumes only when this is equal."""
+    record = canonical({k: v for k, v in asdict(cfg).items() if k not in ("output_dir", "restart")})
+    return {**record, "sizes": canonical(cfg.sizes())}
+
+
 def run(cfg: PipelineConfig) -> dict:
     sizes = cfg.sizes()
     out = Path(cfg.output_dir)
@@ -389,14 +403,16 @@ def run(cfg: PipelineConfig) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     ctx = Context(cfg, sizes, out)
     state_path = out / STATE_FILE
+    config = config_record(cfg)
     if state_path.exists():
         ctx.state = json.loads(state_path.read_text())
-        if ctx.state.get("_config", {}).get("task") not in (None, cfg.env.task):
-            raise ValueError(
-                f"{out} holds a pipeline for task {ctx.state['_config']['task']!r}; use another "
-                "--output_dir or --restart=true"
+        differences = differing_fields(ctx.state.get("_config", {}), config)
+        if differences:
+            raise ConfigChangedError(
+                f"cannot resume the pipeline in {out}: it was started with a different config (differs: "
+                f"{describe(differences)}); pass --restart=true to start over, or use another --output_dir"
             )
-    ctx.state["_config"] = {"task": cfg.env.task, "robot": cfg.env.robot, "preset": cfg.preset}
+    ctx.state["_config"] = config
     for name, stage in STAGES:
         if name in ctx.state:
             logger.info("[%s] done earlier, skipped", name)

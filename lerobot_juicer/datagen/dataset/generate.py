@@ -25,6 +25,7 @@ from tqdm import tqdm
 from lerobot_juicer.datagen.dataset.card import write_card
 from lerobot_juicer.datagen.dataset.config import SEED_STRIDE, GenerationConfig, GenerationReport
 from lerobot_juicer.datagen.dataset.env_sidecar import write_env_config
+from lerobot_juicer.datagen.dataset.fingerprint import run_fingerprint
 from lerobot_juicer.datagen.dataset.hub import push_dataset
 from lerobot_juicer.datagen.dataset.parts import PartWriter, die_with_parent
 from lerobot_juicer.datagen.dataset.writer import (
@@ -149,10 +150,33 @@ def generate(
     card_details: dict[str, Any] | None = None,
     state_size: int | None = None,
 ) -> GenerationReport:
-    """Run `source` for `gen.dataset.num_episodes` episodes; leave one merged dataset at `gen.dataset.local_root()`."""
-    root = gen.dataset.local_root()
-    work = WorkDir(root)
-    work.prepare(resume=gen.resume, overwrite=gen.overwrite)
+    """Run `source` for `gen.dataset.num_episodes` episodes; leave one merged dataset at `gen.dataset.local_root()`.
+
+    One run per root at a time (the work folder's lock). An existing dataset there is replaced only
+    once the new one is complete; `--resume` continues only a work folder with this run's fingerprint.
+    """
+    work = WorkDir(gen.dataset.local_root())
+    with work.locked():
+        return _generate(
+            work, gen, env_kwargs, features, fps, robot_type, source, generator, card_details, state_size
+        )
+
+
+def _generate(
+    work: WorkDir,
+    gen: GenerationConfig,
+    env_kwargs: dict,
+    features: dict[str, dict],
+    fps: int,
+    robot_type: str,
+    source: EpisodeProducer,
+    generator: str,
+    card_details: dict[str, Any] | None,
+    state_size: int | None,
+) -> GenerationReport:
+    root = work.root
+    fingerprint = run_fingerprint(gen, env_kwargs, features, generator)
+    work.prepare(resume=gen.resume, overwrite=gen.overwrite, fingerprint=fingerprint)
     if state_size is None:
         from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
 
@@ -265,12 +289,12 @@ def generate(
         merge(gen.dataset.repo_id, parts, shard)
         shards.append(shard)
     if len(shards) == 1:
-        os.replace(shards[0], root)  # one worker: its shard is the dataset (a rename, not a copy)
+        os.replace(shards[0], work.staged)  # one worker: its shard is the dataset (a rename, not a copy)
     else:
-        merge(gen.dataset.repo_id, shards, root)
-    write_env_config(root, env_kwargs, generator)
+        merge(gen.dataset.repo_id, shards, work.staged)
+    write_env_config(work.staged, env_kwargs, generator)
     card = write_card(
-        root,
+        work.staged,
         generator=generator,
         report=report,
         config={
@@ -279,6 +303,7 @@ def generate(
             **(card_details or {}),
         },
     )
+    work.install(work.staged)  # the old dataset, if any, is replaced only now that the new one is whole
     shutil.rmtree(work.path)
     if gen.dataset.push_to_hub:
         report.pushed = push_dataset(root, gen.dataset.repo_id, private=gen.dataset.private, card=card)

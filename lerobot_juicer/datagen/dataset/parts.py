@@ -12,30 +12,12 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import queue as queue_lib
-import signal
-import sys
 
 from lerobot_juicer.datagen.dataset.writer import DatasetSpec, WorkDir, write_part
 from lerobot_juicer.datagen.recording.episode import Episode
+from lerobot_juicer.processes import die_with_parent
 
 _POLL_S = 1.0
-
-
-def die_with_parent(parent_pid: int) -> bool:
-    """Ask the OS to kill this child the moment the process that started it dies, even by SIGKILL.
-
-    Without it, a child of a killed generator would go on writing parts while `--resume` reads the
-    folder. Linux only (`prctl`): returns False elsewhere, where the writer polls its parent instead.
-    """
-    granted = False
-    if sys.platform.startswith("linux"):
-        import ctypes
-
-        pr_set_pdeathsig = 1
-        granted = ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGKILL) == 0
-    if os.getppid() != parent_pid:  # the parent was gone before the request took effect
-        os._exit(1)
-    return granted
 
 
 class PartWriter:

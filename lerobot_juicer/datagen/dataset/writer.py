@@ -4,6 +4,9 @@ Layout while generating (`<root>.work/` beside the final dataset):
     parts/ep-000012/   one finalized single-episode LeRobotDataset per completed episode, plus part.json
     tmp/…              an episode being written; whatever is here at start-up was interrupted and is deleted
     shards/worker-00/  each worker's parts merged with `aggregate_datasets`
+    dataset/           the finished dataset, renamed to the root only once it is complete
+    fingerprint.json   what the episodes depend on (config, env, features, code); `--resume` checks it
+    LOCK               held by the run in progress, with its pid
 A part is renamed into `parts/` only after `finalize()`, so a SIGKILL at any moment loses at most the
 episode in flight and never corrupts a completed one. The final dataset is the shards merged in episode
 order, again with `aggregate_datasets`, so it is byte-for-byte what stock LeRobot would write.
@@ -24,11 +27,23 @@ from typing import Any
 import numpy as np
 from lerobot.configs.video import RGBEncoderConfig, rgb_encoder_defaults
 
+from lerobot_juicer.datagen.dataset.fingerprint import (
+    FINGERPRINT_FILE,
+    canonical,
+    describe,
+    fingerprint_differences,
+)
+from lerobot_juicer.datagen.dataset.lock import LOCK_FILE, folder_lock
 from lerobot_juicer.datagen.recording.episode import Episode
+from lerobot_juicer.errors import UserError
 
 logger = logging.getLogger(__name__)
 
 PART_META = "part.json"
+
+
+class FingerprintMismatchError(UserError):
+    """`--resume` was asked to continue a work folder started with another config."""
 
 
 def provenance_features(state_size: int, extra: dict[str, dict] | None = None) -> dict[str, dict]:
@@ -86,7 +101,8 @@ def episode_to_frames(episode: Episode, features: dict[str, dict]) -> list[dict[
 
 
 class WorkDir:
-    """The `<root>.work` folder: completed parts, the interrupted remains, and shards."""
+    """The `<root>.work` folder: its lock and fingerprint, completed parts, interrupted remains, shards,
+    and the finished dataset before it replaces whatever is at `root`."""
 
     def __init__(self, root: Path):
         self.root = Path(root)
@@ -94,34 +110,97 @@ class WorkDir:
         self.parts = self.path / "parts"
         self.tmp = self.path / "tmp"
         self.shards = self.path / "shards"
+        self.staged = self.path / "dataset"
+        self.fingerprint_file = self.path / FINGERPRINT_FILE
+        # The dataset an `--overwrite` run replaces, during the two renames of `install` only.
+        self.replaced = self.root.with_name(self.root.name + ".replaced")
 
-    def prepare(self, resume: bool, overwrite: bool) -> None:
-        """Check the destination before any work is done, and clean up after an interruption."""
-        if self.root.exists():
-            if not overwrite:
-                raise FileExistsError(
-                    f"dataset folder {self.root} already exists; pass --overwrite=true to replace it"
-                )
-            shutil.rmtree(self.root)
-        if self.path.exists() and not resume:
-            if not overwrite and any(self.parts.glob("ep-*")):
+    def locked(self) -> contextlib.AbstractContextManager:
+        """Hold the work folder's lock: a second run on the same root is refused while this one lives."""
+        return folder_lock(self.path, "pass another --dataset.root")
+
+    def prepare(self, resume: bool, overwrite: bool, fingerprint: dict | None = None) -> None:
+        """Check the destination before any work is done, and clean up after an interruption.
+
+        Call with the lock held. An existing dataset at `root` is only replaced by `install`, once the
+        new one is complete. `fingerprint` (the runner's, `fingerprint.run_fingerprint`) is written into
+        a new work folder and must equal the one a resumed work folder holds.
+        """
+        self._finish_interrupted_install()
+        if self.root.exists() and not overwrite:
+            raise FileExistsError(
+                f"dataset folder {self.root} already exists; pass --overwrite=true to replace it"
+            )
+        has_parts = any(self.parts.glob("ep-*"))
+        if resume and fingerprint is not None and (has_parts or self.fingerprint_file.exists()):
+            self._check_fingerprint(fingerprint)
+        if not resume:
+            if not overwrite and has_parts:
                 raise FileExistsError(
                     f"{self.path} holds episodes of an interrupted run; pass --resume=true to continue it or "
                     "--overwrite=true to start over"
                 )
-            shutil.rmtree(self.path)
+            self._clear()
         self.parts.mkdir(parents=True, exist_ok=True)
-        if self.tmp.exists():
-            shutil.rmtree(self.tmp)  # half-written episodes of a killed run
+        for leftover in (self.tmp, self.shards, self.staged):
+            if (
+                leftover.exists()
+            ):  # half-written episodes, and what is rebuilt from parts (the source of truth)
+                shutil.rmtree(leftover)
         self.tmp.mkdir(parents=True)
-        if self.shards.exists():
-            shutil.rmtree(self.shards)  # rebuilt from parts: parts are the source of truth
-        probe = self.path / ".write-test"
         try:
+            if fingerprint is not None and not self.fingerprint_file.exists():
+                self.fingerprint_file.write_text(json.dumps(fingerprint, indent=1, sort_keys=True))
+            probe = self.path / ".write-test"
             probe.write_text("ok")
             probe.unlink()
         except OSError as e:
             raise PermissionError(f"cannot write under {self.path}: {e}") from e
+
+    def _clear(self) -> None:
+        """Empty the work folder, all but its lock."""
+        for entry in self.path.iterdir() if self.path.exists() else ():
+            if entry.name == LOCK_FILE:
+                continue
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink()
+
+    def _check_fingerprint(self, fingerprint: dict) -> None:
+        try:
+            recorded = json.loads(self.fingerprint_file.read_text())
+            differences = fingerprint_differences(recorded, canonical(fingerprint))
+        except (OSError, ValueError):
+            differences = ["fingerprint (missing or unreadable)"]
+        if differences:
+            raise FingerprintMismatchError(
+                f"cannot resume {self.path}: it was started with a different config (differs: "
+                f"{describe(differences)}); pass --resume=false with another --dataset.root to keep it, "
+                "or --overwrite=true to discard it and start over"
+            )
+
+    def install(self, dataset: Path) -> None:
+        """Make the finished `dataset` the one at `root`: the old one is renamed aside, the new one renamed
+        in, then the old one deleted. Both renames stay on one file system, so each is atomic and a crash
+        between them leaves the old dataset at `replaced`, where `prepare` puts it back."""
+        if self.replaced.exists():
+            shutil.rmtree(self.replaced)  # an earlier install crashed after the new dataset was in place
+        if self.root.exists():
+            os.replace(self.root, self.replaced)
+        os.replace(dataset, self.root)
+        shutil.rmtree(self.replaced, ignore_errors=True)
+
+    def _finish_interrupted_install(self) -> None:
+        if not self.replaced.exists():
+            return
+        if self.root.exists():
+            shutil.rmtree(self.replaced)  # the new dataset was in place: only the deletion was left
+        else:
+            os.replace(self.replaced, self.root)
+            logger.warning(
+                "%s was being replaced when a run stopped; the previous dataset is back", self.root
+            )
 
     def part_dir(self, episode_index: int) -> Path:
         return self.parts / f"ep-{episode_index:06d}"

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import logging
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,6 +22,7 @@ import numpy as np
 
 from lerobot_juicer.datagen.dataset.config import DatasetConfig, GenerationConfig, GenerationReport
 from lerobot_juicer.datagen.dataset.generate import generate
+from lerobot_juicer.datagen.dataset.writer import WorkDir
 from lerobot_juicer.datagen.recording.episode import Episode, Frame, Source
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
 
@@ -99,14 +101,66 @@ def training_step(path: str) -> int | None:
     return int(p.parent.name) if p.parent.name.isdigit() else None
 
 
+class _FrameSpill:
+    """Rollout's env preprocessor, wrapped: each step's observation, seen on its way to the policy, is
+    kept as the env produced it (uint8 HWC frames, float64 vectors), its frames appended to one file per
+    (sub-env, camera) instead of held in memory. 8 one_leg rollouts at 224² with two cameras are 2.9 GB
+    of uint8 frames (four times that as the float32 LeRobot's rollout keeps); the spill keeps memory to
+    what one episode on its way to the writer takes. Everything passes on to the policy unchanged."""
+
+    def __init__(self, inner, directory: Path):
+        self.inner, self.directory = inner, directory
+        self.files: dict[tuple[int, str], object] = {}
+        self.shapes: dict[str, tuple[int, ...]] = {}
+        self.vectors: list[dict[str, np.ndarray]] = []  # per step: (n_envs, d) state and env state
+
+    def __call__(self, observation):
+        import torch
+
+        for key, value in observation.items():
+            if key.startswith("observation.images."):
+                camera = key.rsplit(".", 1)[1]
+                # Back from LeRobot's policy format (float CHW in [0, 1]): exact for frames that were uint8.
+                frames = (value.permute(0, 2, 3, 1) * 255).round().to("cpu", dtype=torch.uint8).numpy()
+                self.shapes[camera] = frames.shape[1:]
+                for k, frame in enumerate(frames):
+                    if (k, camera) not in self.files:
+                        self.files[k, camera] = (self.directory / f"env{k}-{camera}.u8").open("wb")
+                    self.files[k, camera].write(frame.tobytes())
+        vectors = ("observation.state", "observation.environment_state")
+        self.vectors.append(
+            {k: observation[k].cpu().numpy().astype(np.float64) for k in vectors if k in observation}
+        )
+        return self.inner(observation)
+
+    def frames(self) -> dict[tuple[int, str], np.ndarray]:
+        """(sub-env, camera) → (steps, H, W, 3) frames, mapped read-only from the spill files.
+
+        The files are unlinked at once: each map keeps its data until the last frame viewing it is gone,
+        so the disk space goes with the episodes and nothing is left behind after a crash.
+        """
+        maps = {}
+        for (k, camera), f in self.files.items():
+            f.close()
+            path = Path(f.name)
+            maps[k, camera] = np.memmap(path, np.uint8, "r", shape=(len(self.vectors), *self.shapes[camera]))
+            path.unlink()
+        return maps
+
+
 @dataclass
 class HarvestSource:
-    """Runs rollouts in batches of `batch_size` and hands them to the runner one episode at a time."""
+    """Runs rollouts in batches of `batch_size` and hands them to the runner one episode at a time.
+
+    Frames of a batch wait on disk under `spill_dir` (a temporary folder when None) until their episode
+    is handed on; only the episode going to the writer is read back into memory.
+    """
 
     policy_ref: PolicyRef
     env_cfg: JuicerAssemblyEnvConfig
     batch_size: int
     min_parts: int
+    spill_dir: Path | None = None
     _cache: dict = field(default_factory=dict, repr=False)
     _loaded: tuple | None = field(default=None, repr=False)
 
@@ -135,19 +189,14 @@ class HarvestSource:
             infos.append([u._info() for u in (e.unwrapped for e in vector_env.envs)])
 
         seeds = [seed + k for k in range(self.batch_size)]
-        policy.reset()
-        with torch.no_grad():
-            data = rollout(
-                vec,
-                policy,
-                env_pre,
-                env_post,
-                pre,
-                post,
-                seeds=seeds,
-                return_observations=True,
-                render_callback=capture,
-            )
+        if self.spill_dir is not None:
+            self.spill_dir.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(prefix="rollout-frames-", dir=self.spill_dir) as tmp:
+            spill = _FrameSpill(env_pre, Path(tmp))
+            policy.reset()
+            with torch.no_grad():
+                data = rollout(vec, policy, spill, env_post, pre, post, seeds=seeds, render_callback=capture)
+            frames = spill.frames()
         task = vec.envs[0].unwrapped.task_description
         n_steps = data["action"].shape[1]
         for k in range(self.batch_size):
@@ -155,10 +204,11 @@ class HarvestSource:
             length = int(np.argmax(done)) + 1 if done.any() else n_steps
             success = bool(data["success"][k, :length].any())
             parts = max(i[k]["parts_assembled"] for i in infos[: length + 1])
-            frames = []
+            episode_frames = []
             for t in range(length):
-                obs = _raw_observation(data["observation"], k, t)
-                frames.append(Frame(obs, data["action"][k, t].numpy().astype(np.float64), states[t][k], task))
+                obs = _raw_observation(spill.vectors[t], frames, k, t)
+                action = data["action"][k, t].numpy().astype(np.float64)
+                episode_frames.append(Frame(obs, action, states[t][k], task))
             keep = success or (self.min_parts > 0 and parts >= self.min_parts)
             meta = {
                 "policy": self.policy_ref.path,
@@ -168,21 +218,18 @@ class HarvestSource:
             }
             if not keep:
                 meta["failure_reason"] = "rollout did not succeed"
-            self._cache[index + k] = Episode(frames, keep, Source.ROLLOUT, seeds[k], meta)
+            self._cache[index + k] = Episode(episode_frames, keep, Source.ROLLOUT, seeds[k], meta)
 
 
-def _raw_observation(stacked: dict, k: int, t: int) -> dict:
-    """Back from LeRobot's policy format (float CHW in [0, 1]) to the env's (uint8 HWC)."""
-    obs: dict = {"agent_pos": stacked["observation.state"][k, t].numpy().astype(np.float64)}
-    pixels = {}
-    for key, value in stacked.items():
-        if key.startswith("observation.images."):
-            chw = value[k, t].numpy()
-            pixels[key.rsplit(".", 1)[1]] = (np.transpose(chw, (1, 2, 0)) * 255).round().astype(np.uint8)
+def _raw_observation(vectors: dict, frames: dict, k: int, t: int) -> dict:
+    """Sub-env `k`'s observation at step `t`, in the env's format (uint8 HWC frames, float64 vectors)."""
+    obs: dict = {"agent_pos": vectors["observation.state"][k]}
+    # Views of the mapped frames: they are read (and copied) only when the episode is sent to the writer.
+    pixels = {camera: np.asarray(m[t]) for (env, camera), m in frames.items() if env == k}
     if pixels:
         obs["pixels"] = pixels
-    if "observation.environment_state" in stacked:
-        obs["environment_state"] = stacked["observation.environment_state"][k, t].numpy().astype(np.float64)
+    if "observation.environment_state" in vectors:
+        obs["environment_state"] = vectors["observation.environment_state"][k]
     return obs
 
 
@@ -199,7 +246,9 @@ def run(cfg: HarvestConfig) -> GenerationReport:
 
     robot = get_robot(cfg.env.robot)
     cfg.keep_failures = cfg.keep_failures or cfg.min_parts_assembled > 0
-    source = HarvestSource(cfg.policy, cfg.env, cfg.batch_size, cfg.min_parts_assembled)
+    # Frames wait beside the dataset's parts (the work folder's tmp/, emptied at every start).
+    spill_dir = WorkDir(cfg.dataset.local_root()).tmp
+    source = HarvestSource(cfg.policy, cfg.env, cfg.batch_size, cfg.min_parts_assembled, spill_dir)
     return generate(
         cfg,
         cfg.env.generation_kwargs(),
