@@ -153,7 +153,7 @@ def test_camera_codec_is_chosen_with_lerobots_encoder_flags(tmp_path):
     from lerobot.configs.video import RGBEncoderConfig
 
     gen, env_cfg, kwargs = _setup(tmp_path, num_episodes=1)
-    gen.rgb_encoder = RGBEncoderConfig(vcodec="h264", preset="veryfast")
+    gen.dataset.rgb_encoder = RGBEncoderConfig(vcodec="h264", preset="veryfast")
     _generate(gen, env_cfg, kwargs)
     ds = LeRobotDataset("test/demos", root=tmp_path / "ds")
     for key in ds.meta.video_keys:

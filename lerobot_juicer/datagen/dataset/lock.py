@@ -26,8 +26,8 @@ class FolderLockedError(UserError):
 
 def _pid_in(path: Path) -> int | None:
     with contextlib.suppress(OSError, ValueError):
-        return int(path.read_text().split()[0])
-    return None
+        return int(path.read_text().strip())
+    return None  # missing, empty or garbled
 
 
 def _alive(pid: int) -> bool:
