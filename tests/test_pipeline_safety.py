@@ -11,7 +11,14 @@ from pathlib import Path
 
 import pytest
 
-from lerobot_juicer.pipeline.loop import STAGES, STATE_FILE, ConfigChangedError, PipelineConfig, config_record, run
+from lerobot_juicer.pipeline.loop import (
+    STAGES,
+    STATE_FILE,
+    ConfigChangedError,
+    PipelineConfig,
+    config_record,
+    run,
+)
 
 
 def _finished_state(cfg: PipelineConfig) -> dict:

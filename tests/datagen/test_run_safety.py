@@ -107,9 +107,8 @@ def test_a_replace_cut_between_its_renames_puts_the_old_dataset_back(tmp_path):
     root.mkdir()
     (root / "data.txt").write_text("the old dataset")
     os.replace(root, work.replaced)  # the first rename of `install` happened, the second did not
-    with work.locked():
-        with pytest.raises(FileExistsError, match="--overwrite=true"):
-            work.prepare(resume=True, overwrite=False)
+    with work.locked(), pytest.raises(FileExistsError, match="--overwrite=true"):
+        work.prepare(resume=True, overwrite=False)
     assert (root / "data.txt").read_text() == "the old dataset"
     assert not work.replaced.exists()
 

@@ -171,9 +171,8 @@ def test_refuses_to_overwrite_and_rejects_bad_counts(tmp_path):
     gen.overwrite = True
     _generate(gen, env_cfg, kwargs)  # replaces it
     for bad in (0, -3):
-        g, e, k = _setup(tmp_path / "x", num_episodes=bad)
         with pytest.raises(ValueError, match="num_episodes"):
-            _generate(g, e, k)
+            _setup(tmp_path / "x", num_episodes=bad)  # refused as the flags are parsed
 
 
 def test_unwritable_root_fails_before_any_work(tmp_path):
@@ -182,10 +181,10 @@ def test_unwritable_root_fails_before_any_work(tmp_path):
     locked.chmod(0o500)
     try:
         gen, env_cfg, kwargs = _setup(tmp_path, num_episodes=1)
-        gen.root = locked / "ds"
+        gen.dataset.root = locked / "ds"
         if os.geteuid() == 0:  # root ignores permission bits: use a path under a regular file instead
             (tmp_path / "file").write_text("")
-            gen.root = tmp_path / "file" / "ds"
+            gen.dataset.root = tmp_path / "file" / "ds"
         with pytest.raises((PermissionError, NotADirectoryError, FileExistsError, OSError)):
             _generate(gen, env_cfg, kwargs)
     finally:
