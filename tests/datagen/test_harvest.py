@@ -89,3 +89,42 @@ def test_unfetchable_policy_is_a_clear_error(tmp_path):
     with pytest.raises(RuntimeError, match="local pretrained_model folder"):
         load_policy(PolicyRef("nobody/no_such_policy"), JuicerAssemblyEnvConfig())
     assert not (tmp_path / "anything").exists()
+
+
+def _file_backed(array: np.ndarray) -> bool:
+    while array is not None:
+        if isinstance(array, np.memmap):
+            return True
+        array = array.base if isinstance(array.base, np.ndarray) else None
+    return False
+
+
+def test_rollout_frames_wait_on_disk_and_are_the_frames_the_env_rendered(tmp_path):
+    env_cfg = JuicerAssemblyEnvConfig(
+        task="peg_in_hole",
+        obs_type="pixels_agent_pos",
+        observation_height=32,
+        observation_width=32,
+        episode_seconds=1.0,
+    )
+    spill = tmp_path / "spill"
+    source = HarvestSource(PolicyRef("scripted"), env_cfg, batch_size=2, min_parts=0, spill_dir=spill)
+    vec = env_cfg.create_envs(n_envs=2)["juicer_assembly"][0]
+    identity = PolicyProcessorPipeline(steps=[])
+    actions_as_is = PolicyProcessorPipeline(
+        steps=[], to_transition=policy_action_to_transition, to_output=transition_to_policy_action
+    )
+    source._loaded = (ScriptedVectorPolicy(vec), identity, actions_as_is, vec, identity, identity)
+    episodes = [source(None, seed=0, index=0), source(None, seed=0, index=1)]  # one batch of two
+    assert list(spill.iterdir()) == []  # the spill files are unlinked as soon as they are mapped
+    moving = episodes[0]  # sub-env 0 follows the scripted expert
+    for t in (0, len(moving) // 2, len(moving) - 1):
+        frame = moving.frames[t]
+        assert frame.observation["pixels"]["front"].dtype == np.uint8
+        assert all(_file_backed(image) for image in frame.observation["pixels"].values())
+        rendered = vec.envs[0].unwrapped.render_state(frame.sim_state)
+        for camera, image in frame.observation["pixels"].items():
+            assert np.abs(image.astype(float) - rendered[camera]).mean() < 1.0, (t, camera)
+    # The frames line up with their states: another step's state renders another picture.
+    later = vec.envs[0].unwrapped.render_state(moving.frames[-1].sim_state)["wrist"]
+    assert np.abs(moving.frames[0].observation["pixels"]["wrist"].astype(float) - later).mean() > 1.0

@@ -175,7 +175,10 @@ def test_a_second_run_on_the_same_root_is_refused_naming_the_lock_and_its_pid(tm
     first = subprocess.Popen([sys.executable, str(script), str(root)])
     try:
         deadline = time.time() + 300
-        while time.time() < deadline and not (lock.exists() and lock.read_text().strip() == str(first.pid)):
+        started = WorkDir(root).fingerprint_file  # written under the lock, once the work folder is ready
+        while time.time() < deadline and not (
+            started.exists() and lock.read_text().strip() == str(first.pid)
+        ):
             assert first.poll() is None, "the first run ended early"
             time.sleep(0.2)
         with pytest.raises(FolderLockedError) as error:

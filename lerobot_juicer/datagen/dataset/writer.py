@@ -46,6 +46,10 @@ class FingerprintMismatchError(UserError):
     """`--resume` was asked to continue a work folder started with another config."""
 
 
+class DestinationTakenError(UserError, FileExistsError):
+    """The dataset, or an interrupted run's episodes, are where a run without the right flag would write."""
+
+
 def provenance_features(state_size: int, extra: dict[str, dict] | None = None) -> dict[str, dict]:
     """Columns outside `observation.*`, which LeRobot's training batches drop (policies never see them)."""
     return {
@@ -128,7 +132,7 @@ class WorkDir:
         """
         self._finish_interrupted_install()
         if self.root.exists() and not overwrite:
-            raise FileExistsError(
+            raise DestinationTakenError(
                 f"dataset folder {self.root} already exists; pass --overwrite=true to replace it"
             )
         has_parts = any(self.parts.glob("ep-*"))
@@ -136,7 +140,7 @@ class WorkDir:
             self._check_fingerprint(fingerprint)
         if not resume:
             if not overwrite and has_parts:
-                raise FileExistsError(
+                raise DestinationTakenError(
                     f"{self.path} holds episodes of an interrupted run; pass --resume=true to continue it or "
                     "--overwrite=true to start over"
                 )
