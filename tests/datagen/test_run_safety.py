@@ -132,6 +132,13 @@ def test_resume_refuses_a_work_folder_started_with_another_config(interrupted, t
     assert (WorkDir(root).part_dir(0) / "part.json").exists()  # the completed episode is kept
 
 
+def test_overwrite_discards_a_work_folder_started_with_another_config(interrupted, tmp_path):
+    root = _copy_interrupted(interrupted, tmp_path)
+    report = _generate(*_config(root, seed=1, resume=True, overwrite=True))
+    assert report.frames == 2 * (STEPS + 5)  # both episodes made in this run: the old one was dropped
+    assert LeRobotDataset("test/safety", root=root).num_episodes == 2
+
+
 def test_resume_refuses_a_work_folder_written_by_other_code(interrupted, tmp_path):
     root = _copy_interrupted(interrupted, tmp_path)
     fingerprint_file = WorkDir(root).fingerprint_file
@@ -144,10 +151,8 @@ def test_resume_refuses_a_work_folder_written_by_other_code(interrupted, tmp_pat
 
 def test_resume_with_the_same_config_keeps_the_completed_episode(interrupted, tmp_path):
     root = _copy_interrupted(interrupted, tmp_path)
-    kept = json.loads((WorkDir(root).part_dir(0) / "part.json").read_text())
     report = _generate(*_config(root, resume=True))
-    assert report.episodes_written == 2 and report.attempts == 2  # episode 0 counted, not redone
-    assert kept["attempts"] == 1
+    assert report.episodes_written == 2 and report.frames == STEPS + 5  # episode 0 kept, not redone
     assert LeRobotDataset("test/safety", root=root).num_episodes == 2
 
 

@@ -137,7 +137,7 @@ class WorkDir:
             )
         has_parts = any(self.parts.glob("ep-*"))
         if resume and fingerprint is not None and (has_parts or self.fingerprint_file.exists()):
-            self._check_fingerprint(fingerprint)
+            resume = self._check_fingerprint(fingerprint, overwrite)
         if not resume:
             if not overwrite and has_parts:
                 raise DestinationTakenError(
@@ -146,10 +146,9 @@ class WorkDir:
                 )
             self._clear()
         self.parts.mkdir(parents=True, exist_ok=True)
+        # Half-written episodes, and what is rebuilt from the parts (the source of truth).
         for leftover in (self.tmp, self.shards, self.staged):
-            if (
-                leftover.exists()
-            ):  # half-written episodes, and what is rebuilt from parts (the source of truth)
+            if leftover.exists():
                 shutil.rmtree(leftover)
         self.tmp.mkdir(parents=True)
         try:
@@ -171,18 +170,26 @@ class WorkDir:
             else:
                 entry.unlink()
 
-    def _check_fingerprint(self, fingerprint: dict) -> None:
+    def _check_fingerprint(self, fingerprint: dict, overwrite: bool) -> bool:
+        """Whether the work folder can be resumed: its fingerprint equals `fingerprint`. Otherwise it is
+        refused, or, with `overwrite`, to be discarded (False)."""
         try:
             recorded = json.loads(self.fingerprint_file.read_text())
             differences = fingerprint_differences(recorded, canonical(fingerprint))
         except (OSError, ValueError):
             differences = ["fingerprint (missing or unreadable)"]
-        if differences:
-            raise FingerprintMismatchError(
-                f"cannot resume {self.path}: it was started with a different config (differs: "
-                f"{describe(differences)}); pass --resume=false with another --dataset.root to keep it, "
-                "or --overwrite=true to discard it and start over"
+        if not differences:
+            return True
+        if overwrite:
+            logger.warning(
+                "discarding %s: started with a different config (%s)", self.path, describe(differences)
             )
+            return False
+        raise FingerprintMismatchError(
+            f"cannot resume {self.path}: it was started with a different config (differs: "
+            f"{describe(differences)}); pass --resume=false with another --dataset.root to keep it, "
+            "or --overwrite=true to discard it and start over"
+        )
 
     def install(self, dataset: Path) -> None:
         """Make the finished `dataset` the one at `root`: the old one is renamed aside, the new one renamed
