@@ -153,7 +153,7 @@ def test_camera_codec_is_chosen_with_lerobots_encoder_flags(tmp_path):
     from lerobot.configs.video import RGBEncoderConfig
 
     gen, env_cfg, kwargs = _setup(tmp_path, num_episodes=1)
-    gen.dataset.rgb_encoder = RGBEncoderConfig(vcodec="h264", preset="veryfast")
+    gen.rgb_encoder = RGBEncoderConfig(vcodec="h264", preset="veryfast")
     _generate(gen, env_cfg, kwargs)
     ds = LeRobotDataset("test/demos", root=tmp_path / "ds")
     for key in ds.meta.video_keys:
@@ -171,8 +171,9 @@ def test_refuses_to_overwrite_and_rejects_bad_counts(tmp_path):
     gen.overwrite = True
     _generate(gen, env_cfg, kwargs)  # replaces it
     for bad in (0, -3):
+        g, e, k = _setup(tmp_path / "x", num_episodes=bad)
         with pytest.raises(ValueError, match="num_episodes"):
-            _setup(tmp_path / "x", num_episodes=bad)  # refused as the flags are parsed
+            _generate(g, e, k)
 
 
 def test_unwritable_root_fails_before_any_work(tmp_path):
@@ -181,10 +182,10 @@ def test_unwritable_root_fails_before_any_work(tmp_path):
     locked.chmod(0o500)
     try:
         gen, env_cfg, kwargs = _setup(tmp_path, num_episodes=1)
-        gen.dataset.root = locked / "ds"
+        gen.root = locked / "ds"
         if os.geteuid() == 0:  # root ignores permission bits: use a path under a regular file instead
             (tmp_path / "file").write_text("")
-            gen.dataset.root = tmp_path / "file" / "ds"
+            gen.root = tmp_path / "file" / "ds"
         with pytest.raises((PermissionError, NotADirectoryError, FileExistsError, OSError)):
             _generate(gen, env_cfg, kwargs)
     finally:
