@@ -10,7 +10,7 @@ from lerobot.processor.converters import policy_action_to_transition, transition
 from lerobot_juicer.datagen.dataset.config import DatasetConfig
 from lerobot_juicer.datagen.dataset.generate import generate
 from lerobot_juicer.datagen.experts.peg_waypoints import PegWaypointExpert
-from lerobot_juicer.datagen.harvest.harvest import HarvestConfig, HarvestSource, PolicyRef, load_policy
+from lerobot_juicer.datagen.harvest.harvest import HarvestConfig, HarvestProducer, PolicyRef, load_policy
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
 
 
@@ -40,7 +40,7 @@ def test_harvest_keeps_only_successes_and_records_sim_state(tmp_path):
     env_cfg = JuicerAssemblyEnvConfig(
         task="peg_in_hole", observation_height=32, observation_width=32, episode_seconds=9.0
     )
-    source = HarvestSource(PolicyRef("scripted"), env_cfg, batch_size=2, min_parts=0)
+    source = HarvestProducer(PolicyRef("scripted"), env_cfg, batch_size=2, min_parts=0)
     vec = env_cfg.create_envs(n_envs=2)["juicer_assembly"][0]
     identity = PolicyProcessorPipeline(steps=[])
     actions_as_is = PolicyProcessorPipeline(
@@ -112,7 +112,7 @@ def test_rollout_frames_wait_on_disk_and_are_the_frames_the_env_rendered(tmp_pat
         episode_seconds=1.0,
     )
     spill = tmp_path / "spill"
-    source = HarvestSource(PolicyRef("scripted"), env_cfg, batch_size=2, min_parts=0, spill_dir=spill)
+    source = HarvestProducer(PolicyRef("scripted"), env_cfg, batch_size=2, min_parts=0, spill_dir=spill)
     vec = env_cfg.create_envs(n_envs=2)["juicer_assembly"][0]
     identity = PolicyProcessorPipeline(steps=[])
     actions_as_is = PolicyProcessorPipeline(

@@ -164,7 +164,7 @@ def bottleneck_pairs(bottlenecks: dict[int, list[int]], seed: int) -> list[tuple
 
 
 @dataclass
-class AugmentSource:
+class AugmentProducer:
     """Picklable episode source for the runner: one augmentation attempt per call."""
 
     root: Path
@@ -309,7 +309,7 @@ def run(cfg: AugmentConfig, perturbation_override: Perturbation | None = None) -
 
     robot = get_robot(env_kwargs["robot"])
     action_space = "joint" if list(names) == robot.feature_names else "ee"
-    source = AugmentSource(root, repo_id, cfg.perturbation, cfg.seed, action_space, perturbation_override)
+    source = AugmentProducer(root, repo_id, cfg.perturbation, cfg.seed, action_space, perturbation_override)
     return generate(
         cfg,
         env_kwargs,

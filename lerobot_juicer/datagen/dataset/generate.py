@@ -157,32 +157,79 @@ def generate(
     """
     work = WorkDir(gen.dataset.local_root())
     with work.locked():
-        return _generate(
-            work, gen, env_kwargs, features, fps, robot_type, source, generator, card_details, state_size
+        fingerprint = run_fingerprint(gen, env_kwargs, features, generator)
+        work.prepare(resume=gen.resume, overwrite=gen.overwrite, fingerprint=fingerprint)
+        spec = _dataset_spec(gen, env_kwargs, features, fps, robot_type, state_size)
+        done = work.completed()
+        failed = (
+            {int(p.stem.split("-")[1]) for p in (work.path / "failed").glob("ep-*.json")}
+            if gen.resume
+            else set()
         )
+        todo = [i for i in range(gen.dataset.num_episodes) if i not in done and i not in failed]
+        if done:
+            logger.info("resuming: %d completed episodes kept, %d to go", len(done), len(todo))
+        n_workers = max(1, min(gen.num_workers, len(todo))) if todo else 0
+        jobs = [
+            _WorkerJob(
+                w,
+                todo[w::n_workers],
+                env_kwargs,
+                source,
+                spec,
+                work.root,
+                gen.seed,
+                gen.max_attempts,
+                gen.keep_failures,
+            )
+            for w in range(n_workers)
+        ]
+        progress = _Progress(generator, len(todo), done, len(failed))
+        _run_jobs(jobs, work, progress)
+        report = progress.report(work.root, episodes_written=len(work.completed()))
+        if not report.episodes_written:
+            logger.error(
+                "no episode was kept (%d attempts; reasons: %s); nothing written to %s",
+                report.attempts,
+                report.failure_reasons or "none recorded",
+                work.root,
+            )
+            shutil.rmtree(work.path)
+            return report
+        card_config = {
+            "generation": {k: str(v) if isinstance(v, Path) else v for k, v in asdict(gen).items()},
+            "env": env_kwargs,
+            **(card_details or {}),
+        }
+        card = _install(gen, work, env_kwargs, generator, report, card_config)
+    if gen.dataset.push_to_hub:
+        report.pushed = push_dataset(work.root, gen.dataset.repo_id, private=gen.dataset.private, card=card)
+    logger.info(
+        "wrote %d episodes (%d frames) to %s; success %.0f%% over %d attempts, %.0f frames/s",
+        report.episodes_written,
+        _count_frames(work.root),
+        work.root,
+        100 * report.success_rate,
+        report.attempts,
+        report.frames_per_s,
+    )
+    return report
 
 
-def _generate(
-    work: WorkDir,
+def _dataset_spec(
     gen: GenerationConfig,
     env_kwargs: dict,
     features: dict[str, dict],
     fps: int,
     robot_type: str,
-    source: EpisodeProducer,
-    generator: str,
-    card_details: dict[str, Any] | None,
     state_size: int | None,
-) -> GenerationReport:
-    root = work.root
-    fingerprint = run_fingerprint(gen, env_kwargs, features, generator)
-    work.prepare(resume=gen.resume, overwrite=gen.overwrite, fingerprint=fingerprint)
+) -> DatasetSpec:
+    """The schema every part is written with: the generator's features plus the provenance columns."""
     if state_size is None:
         from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
 
-        probe = JuicerAssemblyEnv(**{**env_kwargs, "obs_type": "state"})
-        state_size = probe.state_size
-    spec = DatasetSpec(
+        state_size = JuicerAssemblyEnv(**{**env_kwargs, "obs_type": "state"}).state_size
+    return DatasetSpec(
         gen.dataset.repo_id,
         fps,
         {**features, **provenance_features(state_size)},
@@ -190,125 +237,96 @@ def _generate(
         rgb_encoder=gen.dataset.rgb_encoder,
     )
 
-    done = work.completed()
-    failed = (
-        {int(p.stem.split("-")[1]) for p in (work.path / "failed").glob("ep-*.json")} if gen.resume else set()
-    )
-    todo = [i for i in range(gen.dataset.num_episodes) if i not in done and i not in failed]
-    if done:
-        logger.info("resuming: %d completed episodes kept, %d to go", len(done), len(todo))
-    n_workers = max(1, min(gen.num_workers, len(todo))) if todo else 0
-    jobs = [
-        _WorkerJob(
-            w,
-            todo[w::n_workers],
-            env_kwargs,
-            source,
-            spec,
-            root,
-            gen.seed,
-            gen.max_attempts,
-            gen.keep_failures,
-        )
-        for w in range(n_workers)
-    ]
-    stats = {
-        "attempts": sum(m["attempts"] for m in done.values()),
-        "successes": sum(m["success"] for m in done.values()),
-        "frames": 0,
-        "failed": len(failed),
-        "reasons": {},
-    }
-    start = time.perf_counter()
-    bar = tqdm(total=len(todo), desc=generator, unit="ep")
 
-    def consume(kind: str, meta: dict) -> None:
+class _Progress:
+    """Counts of this run (on top of a resumed run's completed episodes) and the progress bar."""
+
+    def __init__(self, generator: str, todo: int, done: dict[int, dict], failed: int):
+        self.attempts = sum(m["attempts"] for m in done.values())
+        self.successes = sum(m["success"] for m in done.values())
+        self.frames, self.failed, self.reasons = 0, failed, {}
+        self.start = time.perf_counter()
+        self.seconds = 0.0
+        self.bar = tqdm(total=todo, desc=generator, unit="ep")
+
+    def consume(self, kind: str, meta: dict) -> None:
         if kind == "worker_done":
             return
-        stats["attempts"] += meta["attempts"]
-        stats["successes"] += int(meta.get("success", False))
-        stats["frames"] += meta.get("frames", 0)
-        stats["failed"] += kind == "failed"
+        self.attempts += meta["attempts"]
+        self.successes += int(meta.get("success", False))
+        self.frames += meta.get("frames", 0)
+        self.failed += kind == "failed"
         for r in meta.get("reasons", []):
-            stats["reasons"][r] = stats["reasons"].get(r, 0) + 1
-        bar.update(1)
-        bar.set_postfix(
-            success=f"{stats['successes'] / max(stats['attempts'], 1):.0%}",
-            fps=f"{stats['frames'] / (time.perf_counter() - start):.0f}",
+            self.reasons[r] = self.reasons.get(r, 0) + 1
+        self.bar.update(1)
+        self.bar.set_postfix(
+            success=f"{self.successes / max(self.attempts, 1):.0%}",
+            fps=f"{self.frames / (time.perf_counter() - self.start):.0f}",
         )
 
+    def close(self) -> None:
+        self.bar.close()
+        self.seconds = time.perf_counter() - self.start
+
+    def report(self, root: Path, episodes_written: int) -> GenerationReport:
+        return GenerationReport(
+            root=root,
+            episodes_written=episodes_written,
+            episodes_failed=self.failed,
+            attempts=self.attempts,
+            successes=self.successes,
+            frames=self.frames,
+            seconds=self.seconds,
+            failure_reasons=self.reasons,
+        )
+
+
+def _run_jobs(jobs: list[_WorkerJob], work: WorkDir, progress: _Progress) -> None:
+    """Run the jobs: one here, in the user's process, or each in a worker process of its own."""
     ctx = mp.get_context("spawn")  # renderers are made in each worker, never inherited through fork
     events = ctx.Queue()  # from the workers (failures, done) and their writers (completed episodes)
-    if n_workers == 1:
+    if len(jobs) == 1:
         # Recorded here (tracebacks, debuggers and teleop devices stay in the user's process); progress
         # is consumed beside it as the writer process finalizes each part.
-        consumer = threading.Thread(target=_consume_events, args=(events, 1, consume, [], work), daemon=True)
+        consumer = threading.Thread(
+            target=_consume_events, args=(events, 1, progress.consume, [], work), daemon=True
+        )
         consumer.start()
         _run_worker(jobs[0], events)
         consumer.join()
-    elif n_workers > 1:
+    elif len(jobs) > 1:
         procs = [ctx.Process(target=_worker_process, args=(job, events, os.getpid())) for job in jobs]
         for p in procs:
             p.start()
         try:
-            _consume_events(events, n_workers, consume, procs, work)
+            _consume_events(events, len(jobs), progress.consume, procs, work)
         finally:
             for p in procs:
                 if p.is_alive() and p.exitcode is None:
                     p.join(timeout=1)
                     p.terminate()
-    bar.close()
-    seconds = time.perf_counter() - start
+    progress.close()
 
-    done = work.completed()
-    report = GenerationReport(
-        root=root,
-        episodes_written=len(done),
-        episodes_failed=stats["failed"],
-        attempts=stats["attempts"],
-        successes=stats["successes"],
-        frames=stats["frames"],
-        seconds=seconds,
-        failure_reasons=stats["reasons"],
-    )
-    if not done:
-        logger.error(
-            "no episode was kept (%d attempts; reasons: %s); nothing written to %s",
-            report.attempts,
-            report.failure_reasons or "none recorded",
-            root,
-        )
-        shutil.rmtree(work.path)
-        return report
+
+def _install(
+    gen: GenerationConfig,
+    work: WorkDir,
+    env_kwargs: dict,
+    generator: str,
+    report: GenerationReport,
+    card_config: dict,
+) -> str:
+    """Merge the parts into the finished dataset and put it at the root; returns its card."""
     # Episode i of the dataset is the one generated for index i, whichever worker made it and whether
     # or not a resumed run did: parts are merged in index order, in one pass, into the work folder's
     # staged dataset, which replaces the root only once it is complete.
+    done = work.completed()
     merge(gen.dataset.repo_id, [work.part_dir(index) for index in sorted(done)], work.staged)
     write_env_config(work.staged, env_kwargs, generator)
-    card = write_card(
-        work.staged,
-        generator=generator,
-        report=report,
-        config={
-            "generation": {k: str(v) if isinstance(v, Path) else v for k, v in asdict(gen).items()},
-            "env": env_kwargs,
-            **(card_details or {}),
-        },
-    )
+    card = write_card(work.staged, generator=generator, report=report, config=card_config)
     work.install(work.staged)  # the old dataset, if any, is replaced only now that the new one is whole
     shutil.rmtree(work.path)
-    if gen.dataset.push_to_hub:
-        report.pushed = push_dataset(root, gen.dataset.repo_id, private=gen.dataset.private, card=card)
-    logger.info(
-        "wrote %d episodes (%d frames) to %s; success %.0f%% over %d attempts, %.0f frames/s",
-        report.episodes_written,
-        _count_frames(root),
-        root,
-        100 * report.success_rate,
-        report.attempts,
-        report.frames_per_s,
-    )
-    return report
+    return card
 
 
 def _count_frames(root: Path) -> int:

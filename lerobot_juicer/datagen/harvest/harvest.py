@@ -149,7 +149,7 @@ class _FrameSpill:
 
 
 @dataclass
-class HarvestSource:
+class HarvestProducer:
     """Runs rollouts in batches of `batch_size` and hands them to the runner one episode at a time.
 
     Frames of a batch wait on disk under `spill_dir` (a temporary folder when None) until their episode
@@ -248,7 +248,7 @@ def run(cfg: HarvestConfig) -> GenerationReport:
     cfg.keep_failures = cfg.keep_failures or cfg.min_parts_assembled > 0
     # Frames wait beside the dataset's parts (the work folder's tmp/, emptied at every start).
     spill_dir = WorkDir(cfg.dataset.local_root()).tmp
-    source = HarvestSource(cfg.policy, cfg.env, cfg.batch_size, cfg.min_parts_assembled, spill_dir)
+    source = HarvestProducer(cfg.policy, cfg.env, cfg.batch_size, cfg.min_parts_assembled, spill_dir)
     return generate(
         cfg,
         cfg.env.generation_kwargs(),
