@@ -7,7 +7,6 @@ import subprocess
 import sys
 import textwrap
 import time
-from pathlib import Path
 
 import pytest
 
@@ -19,6 +18,7 @@ from lerobot_juicer.pipeline.loop import (
     config_record,
     run,
 )
+from tests.processes import is_running
 
 
 def _finished_state(cfg: PipelineConfig) -> dict:
@@ -69,19 +69,11 @@ PIPELINE = textwrap.dedent("""
 """)
 
 
-def _running(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except FileNotFoundError:
-        return False
-    return state not in ("Z", "X")  # a zombie has exited; only its exit status waits to be collected
-
-
 def _gone_within(pids: list[int], seconds: float) -> bool:
     deadline = time.time() + seconds
-    while time.time() < deadline and any(_running(p) for p in pids):
+    while time.time() < deadline and any(is_running(p) for p in pids):
         time.sleep(0.1)
-    return not any(_running(p) for p in pids)
+    return not any(is_running(p) for p in pids)
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="parent-death signal is Linux's prctl")
@@ -97,7 +89,7 @@ def test_lerobot_children_die_with_a_killed_pipeline(tmp_path, sig):
         time.sleep(0.1)
     child, grandchild = (int(p) for p in pids.read_text().split())
     try:
-        assert _running(child) and _running(grandchild)
+        assert is_running(child) and is_running(grandchild)
         pipeline.send_signal(sig)
         pipeline.wait(timeout=60)
         assert _gone_within([child], 15), "the child outlived the pipeline"
@@ -105,5 +97,5 @@ def test_lerobot_children_die_with_a_killed_pipeline(tmp_path, sig):
             assert _gone_within([grandchild], 15), "the child's own child outlived the pipeline"
     finally:
         for pid in (child, grandchild):  # after a SIGKILL only the child is killed by the OS
-            if _running(pid):
+            if is_running(pid):
                 os.kill(pid, signal.SIGKILL)

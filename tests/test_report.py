@@ -3,31 +3,14 @@
 import numpy as np
 from PIL import Image
 
-from lerobot_juicer.datagen.dataset.config import DatasetConfig, GenerationConfig
-from lerobot_juicer.datagen.dataset.generate import generate
 from lerobot_juicer.datagen.dataset.pictures import RENDER_SIZE
-from lerobot_juicer.datagen.recording.producers import ExpertProducer
-from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
 from lerobot_juicer.pipeline.report import write_report
-from lerobot_juicer.testing.doubles import HoldPoseFactory
+from lerobot_juicer.testing.doubles import record_holding_episodes
 
 
 def test_report_shows_a_state_only_dataset_rendered_from_its_sim_state(tmp_path):
     root = tmp_path / "p" / "datasets" / "demos"
-    env_cfg = JuicerAssemblyEnvConfig(task="peg_in_hole", obs_type="state")
-    generate(
-        GenerationConfig(
-            dataset=DatasetConfig(repo_id="local/demos", root=root, num_episodes=1),
-            keep_failures=True,
-            max_attempts=1,
-        ),
-        env_cfg.generation_kwargs(),
-        env_cfg.dataset_features(),
-        env_cfg.fps,
-        "so100_follower",
-        ExpertProducer(HoldPoseFactory(8)),
-        generator="test",
-    )
+    record_holding_episodes(root, "local/demos", steps=8, obs_type="state")
     state = {"demos": {"episodes": 1, "success_rate": 0.0}}
     config = {"env": {"task": "peg_in_hole", "robot": "so100"}, "preset": "quick"}
     datasets = {"demos": ("local/demos", root), "augmented": ("local/augmented", tmp_path / "missing")}

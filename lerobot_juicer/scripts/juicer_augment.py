@@ -20,13 +20,7 @@ RENAMES = {**DATASET_RENAMES, "source": "input.repo_id (a Hub id) or --input.roo
 @parser.wrap()
 def augment(cfg: AugmentConfig) -> GenerationReport:
     report = run(cfg)
-    logger.info(
-        "accepted %d of %d candidates (%.0f%%); rejections: %s",
-        report.successes,
-        report.attempts,
-        100 * report.success_rate,
-        report.failure_reasons or "none",
-    )
+    logger.info(report.summary("augmented episodes"))
     return report
 
 

@@ -31,14 +31,7 @@ def demos(cfg: DemosConfig) -> GenerationReport:
         raise SystemExit(
             "juicer-demos: interrupted; the episodes already written are kept: rerun with --resume=true"
         ) from None
-    logger.info(
-        "%d episodes at %s: success %.0f%% over %d attempts, %.0f frames/s",
-        report.episodes_written,
-        report.root,
-        100 * report.success_rate,
-        report.attempts,
-        report.frames_per_s,
-    )
+    logger.info(report.summary("episodes"))
     return report
 
 

@@ -18,12 +18,7 @@ logger = logging.getLogger(__name__)
 @parser.wrap()
 def harvest(cfg: HarvestConfig) -> GenerationReport:
     report = run(cfg)
-    logger.info(
-        "kept %d of %d rollouts (%.0f%% success)",
-        report.episodes_written,
-        report.attempts,
-        100 * report.success_rate,
-    )
+    logger.info(report.summary("rollouts kept"))
     return report
 
 

@@ -36,3 +36,27 @@ class HoldPoseFactory:
 
     def __call__(self, env) -> HoldPoseExpert:
         return HoldPoseExpert(self.steps, self.sleep_s)
+
+
+def record_holding_episodes(root, repo_id: str, episodes: int = 1, steps: int = 8, **env_fields):
+    """`episodes` pose-holding episodes written to `root` by the real runner and writer (every attempt
+    kept, one attempt each), in a peg_in_hole env built from `JuicerAssemblyEnvConfig(**env_fields)`."""
+    from lerobot_juicer.datagen.dataset.config import DatasetConfig, GenerationConfig
+    from lerobot_juicer.datagen.dataset.generate import generate
+    from lerobot_juicer.datagen.recording.producers import ExpertProducer
+    from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
+
+    env_cfg = JuicerAssemblyEnvConfig(**{"task": "peg_in_hole", **env_fields})
+    return generate(
+        GenerationConfig(
+            dataset=DatasetConfig(repo_id=repo_id, root=root, num_episodes=episodes),
+            keep_failures=True,
+            max_attempts=1,
+        ),
+        env_cfg.generation_kwargs(),
+        env_cfg.dataset_features(),
+        env_cfg.fps,
+        "so100_follower",
+        ExpertProducer(HoldPoseFactory(steps)),
+        generator="test",
+    )

@@ -5,7 +5,6 @@ import json
 import shutil
 import subprocess
 import sys
-import tempfile
 import threading
 import urllib.error
 import urllib.request
@@ -29,22 +28,11 @@ from lerobot_juicer.datagen.dataset.config import DatasetConfig, DatasetRef, Gen
 from lerobot_juicer.datagen.dataset.generate import generate
 from lerobot_juicer.datagen.recording.producers import ExpertProducer
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
-from lerobot_juicer.testing.doubles import HoldPoseFactory
+from lerobot_juicer.testing.doubles import HoldPoseFactory, record_holding_episodes
+from tests.browser import chromium
 
 SIZE = 32
 HOLD_STEPS = 8  # + 5 settle frames: 13 frames per episode
-CHROMIUM, CHROMEDRIVER = shutil.which("chromium"), shutil.which("chromedriver")
-INSTALL_HINT = "run `bash scripts/browser_deps.sh` (apt-get chromium chromium-driver, pip selenium)"
-CHROMIUM_FLAGS = [  # what works as root in a container, without a display or outside network
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 
 
 @pytest.fixture(scope="module")
@@ -73,20 +61,7 @@ def hold_dataset(tmp_path_factory):
 def state_only_dataset(tmp_path_factory):
     """What the main job records: no cameras, only joints, part poses and `sim_state`."""
     root = tmp_path_factory.mktemp("state_only") / "ds"
-    env_cfg = JuicerAssemblyEnvConfig(task="peg_in_hole", obs_type="state")
-    generate(
-        GenerationConfig(
-            dataset=DatasetConfig(repo_id="test/annotate", root=root, num_episodes=1),
-            keep_failures=True,
-            max_attempts=1,
-        ),
-        env_cfg.generation_kwargs(),
-        env_cfg.dataset_features(),
-        env_cfg.fps,
-        "so100_follower",
-        ExpertProducer(HoldPoseFactory(HOLD_STEPS)),
-        generator="test",
-    )
+    record_holding_episodes(root, "test/annotate", steps=HOLD_STEPS, obs_type="state")
     return root
 
 
@@ -139,18 +114,15 @@ def _gripper_close_starts(root) -> list[int]:
 # --- --auto -------------------------------------------------------------------------------------------
 
 
+def _auto_annotate_cli(root: str) -> subprocess.CompletedProcess:
+    """`juicer-annotate --auto=true` on a dataset folder, as a user runs it."""
+    command = [str(Path(sys.executable).with_name("juicer-annotate")), "--auto=true"]
+    flags = ["--dataset.repo_id=test/annotate", f"--dataset.root={root}"]
+    return subprocess.run(command + flags, capture_output=True, text=True, timeout=300)
+
+
 def test_auto_proposes_a_bottleneck_shortly_before_the_gripper_closes(peg_root):
-    run = subprocess.run(
-        [
-            str(Path(sys.executable).with_name("juicer-annotate")),
-            "--auto=true",
-            "--dataset.repo_id=test/annotate",
-            f"--dataset.root={peg_root}",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    run = _auto_annotate_cli(f"{peg_root}")
     assert run.returncode == 0, run.stderr
     flags = _flags(peg_root)
     for ep, close in enumerate(_gripper_close_starts(peg_root)):
@@ -189,17 +161,7 @@ def _plain_dataset(root, frames: int) -> None:
 
 def test_dataset_without_sim_state_exits_nonzero_saying_why(tmp_path):
     _plain_dataset(tmp_path / "real", frames=3)
-    run = subprocess.run(
-        [
-            str(Path(sys.executable).with_name("juicer-annotate")),
-            "--auto=true",
-            "--dataset.repo_id=test/annotate",
-            f"--dataset.root={tmp_path / 'real'}",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    run = _auto_annotate_cli(f"{tmp_path / 'real'}")
     assert run.returncode == 1
     assert "juicer-annotate: " in run.stderr and "no `sim_state` column" in run.stderr
     assert "Traceback" not in run.stderr
@@ -298,22 +260,8 @@ def test_api_renders_a_state_only_dataset_from_its_sim_state(state_only_dataset)
 
 @pytest.fixture(scope="module")
 def browser():
-    if not (CHROMIUM and CHROMEDRIVER):
-        pytest.skip(f"chromium/chromedriver not installed: {INSTALL_HINT}")
-    webdriver = pytest.importorskip("selenium.webdriver", reason=f"selenium not installed: {INSTALL_HINT}")
-    from selenium.webdriver.chrome.service import Service
-
-    options = webdriver.ChromeOptions()
-    options.binary_location = CHROMIUM
-    profile = tempfile.mkdtemp(prefix="juicer-chromium-")
-    for flag in [*CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--window-size=1200,900"]:
-        options.add_argument(flag)
-    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
-    try:
+    with chromium("1200,900") as driver:
         yield driver
-    finally:
-        driver.quit()
-        shutil.rmtree(profile, ignore_errors=True)
 
 
 class Page:

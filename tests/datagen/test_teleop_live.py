@@ -9,7 +9,6 @@ import shutil
 import socket
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 import urllib.error
@@ -28,19 +27,11 @@ from lerobot_juicer.datagen.teleop import (
 from lerobot_juicer.datagen.teleop.live import Pacer, TeleopSession
 from lerobot_juicer.datagen.teleop.view import View, make_view, resolve_view
 from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+from tests.browser import INSTALL_HINT, chromium
 
 SEED = 3
 FPS = 30
 SIZE = 64  # camera size of the envs the page shows
-CHROMIUM, CHROMEDRIVER = shutil.which("chromium"), shutil.which("chromedriver")
-INSTALL_HINT = "run `bash scripts/browser_deps.sh` (apt-get chromium chromium-driver, pip selenium)"
-CHROMIUM_FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--no-first-run",
-    "--disable-background-networking",
-]
 
 
 class ClockView(View):
@@ -133,22 +124,8 @@ def test_the_pacer_makes_up_a_slow_step_and_restarts_after_a_stall():
 
 @pytest.fixture
 def browser():
-    if not (CHROMIUM and CHROMEDRIVER):
-        pytest.skip(f"chromium/chromedriver not installed: {INSTALL_HINT}")
-    webdriver = pytest.importorskip("selenium.webdriver", reason=f"selenium not installed: {INSTALL_HINT}")
-    from selenium.webdriver.chrome.service import Service
-
-    options = webdriver.ChromeOptions()
-    options.binary_location = CHROMIUM
-    profile = tempfile.mkdtemp(prefix="juicer-chromium-")
-    for flag in [*CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--window-size=900,700"]:
-        options.add_argument(flag)
-    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
-    try:
+    with chromium("900,700") as driver:
         yield driver
-    finally:
-        driver.quit()
-        shutil.rmtree(profile, ignore_errors=True)
 
 
 class LivePage:

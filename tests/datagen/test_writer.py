@@ -7,7 +7,6 @@ import subprocess
 import sys
 import textwrap
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,6 +17,7 @@ from lerobot_juicer.datagen.dataset.generate import generate
 from lerobot_juicer.datagen.recording.producers import ExpertProducer
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
 from lerobot_juicer.testing.doubles import HoldPoseFactory
+from tests.processes import is_running
 
 SIZE = 32
 
@@ -250,14 +250,6 @@ ORPHAN = textwrap.dedent("""
 """)
 
 
-def _running(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except FileNotFoundError:
-        return False
-    return state not in ("Z", "X")  # a zombie has exited; only its exit status waits to be collected
-
-
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="parent-death signal is Linux's prctl")
 def test_writer_process_dies_with_a_killed_generator(tmp_path):
     """An orphaned writer would go on writing parts while a `--resume` run reads the same folder."""
@@ -267,10 +259,10 @@ def test_writer_process_dies_with_a_killed_generator(tmp_path):
         [sys.executable, str(script), str(tmp_path / "ds")], stdout=subprocess.PIPE, text=True
     )
     writer_pid = int(proc.stdout.readline())
-    assert _running(writer_pid)
+    assert is_running(writer_pid)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     deadline = time.time() + 60  # a loaded machine may still be starting the writer's interpreter
-    while time.time() < deadline and _running(writer_pid):
+    while time.time() < deadline and is_running(writer_pid):
         time.sleep(0.1)
-    assert not _running(writer_pid)
+    assert not is_running(writer_pid)

@@ -173,7 +173,9 @@ def parse_marks(payload: object) -> dict[int, list[int]]:
 class LocalPageHandler(BaseHTTPRequestHandler):
     """What every local page's handler shares: the Host check, JSON in and out, errors, static files."""
 
-    static_dir: Path = STATIC  # the page's files, served at / (index.html) and /static/<name>
+    # The page's files, served at / (index.html) and /static/<name>; a name in an earlier folder wins,
+    # and every page gets the shared `page.css` of the annotation page's folder.
+    static_dirs: tuple[Path, ...] = (STATIC,)
 
     server: LocalPageServer
 
@@ -207,9 +209,12 @@ class LocalPageHandler(BaseHTTPRequestHandler):
 
     def _send_static(self, path: str) -> None:
         name = "index.html" if path in ("", "/") else path.removeprefix("/static/")
-        files = {
-            p.name: p for p in self.static_dir.iterdir() if p.suffix in CONTENT_TYPES
-        }  # no path traversal
+        files = {  # names only: no path traversal
+            p.name: p
+            for folder in reversed(self.static_dirs)
+            for p in folder.iterdir()
+            if p.suffix in CONTENT_TYPES
+        }
         if name not in files:
             raise RequestError(HTTPStatus.NOT_FOUND, f"not found: {path}")
         file = files[name]

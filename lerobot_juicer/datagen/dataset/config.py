@@ -127,3 +127,13 @@ class GenerationReport:
     @property
     def frames_per_s(self) -> float:
         return self.frames / max(self.seconds, 1e-9)
+
+    def summary(self, kept: str = "episodes") -> str:
+        """One line for the end of a command: what was kept, the success rate and the rejections."""
+        reasons = ", ".join(
+            f"{r} ({n})" for r, n in sorted(self.failure_reasons.items(), key=lambda kv: -kv[1])
+        )
+        return (
+            f"{self.episodes_written} {kept} at {self.root}: success {100 * self.success_rate:.0f}% over "
+            f"{self.attempts} attempts, {self.frames_per_s:.0f} frames/s; rejections: {reasons or 'none'}"
+        )

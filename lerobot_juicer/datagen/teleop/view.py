@@ -26,6 +26,7 @@ from urllib.parse import parse_qs, urlsplit
 import numpy as np
 
 from lerobot_juicer.datagen.annotation.web import (
+    STATIC,
     LocalPageHandler,
     LocalPageServer,
     RequestError,
@@ -101,7 +102,7 @@ class FrameBoard:
 
 
 class TeleopViewHandler(LocalPageHandler):
-    static_dir = Path(__file__).with_name("static")
+    static_dirs = (Path(__file__).with_name("static"), STATIC)
 
     server: TeleopViewServer
 
