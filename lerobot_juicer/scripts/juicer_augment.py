@@ -4,24 +4,12 @@
         --dataset.num_episodes=100 --dataset.repo_id=me/peg_aug
 """
 
-import logging
-
-from lerobot.configs import parser
-
 from lerobot_juicer.datagen.augmentation.augment import AugmentConfig, run
-from lerobot_juicer.datagen.dataset.config import GenerationReport
-from lerobot_juicer.scripts.parsing import DATASET_RENAMES, run_command
-
-logger = logging.getLogger(__name__)
+from lerobot_juicer.scripts.parsing import DATASET_RENAMES, generator_command, run_command
 
 RENAMES = {**DATASET_RENAMES, "source": "input.repo_id (a Hub id) or --input.root (a local folder)"}
 
-
-@parser.wrap()
-def augment(cfg: AugmentConfig) -> GenerationReport:
-    report = run(cfg)
-    logger.info(report.summary("augmented episodes"))
-    return report
+augment = generator_command(AugmentConfig, run, "augmented episodes")
 
 
 def main() -> None:

@@ -4,22 +4,10 @@
         --dataset.num_episodes=50 --dataset.repo_id=me/peg_rollouts
 """
 
-import logging
-
-from lerobot.configs import parser
-
-from lerobot_juicer.datagen.dataset.config import GenerationReport
 from lerobot_juicer.datagen.harvest.harvest import HarvestConfig, run
-from lerobot_juicer.scripts.parsing import DATASET_RENAMES, run_command
+from lerobot_juicer.scripts.parsing import DATASET_RENAMES, generator_command, run_command
 
-logger = logging.getLogger(__name__)
-
-
-@parser.wrap()
-def harvest(cfg: HarvestConfig) -> GenerationReport:
-    report = run(cfg)
-    logger.info(report.summary("rollouts kept"))
-    return report
+harvest = generator_command(HarvestConfig, run, "rollouts kept")
 
 
 def main() -> None:

@@ -71,3 +71,17 @@ def run_command(main: Callable[[], Any], renames: Mapping[str, str] | None = Non
         raise SystemExit(f"{prog}: {_root_cause(e)}") from e
     except USER_ERRORS as e:
         raise SystemExit(f"{prog}: {e}") from e
+
+
+def generator_command(config_class: type, run: Callable[[Any], Any], kept: str) -> Callable[[Any], Any]:
+    """The `@parser.wrap()` function of a generator command: parse `config_class`, `run` it, and end with
+    the report's summary line (`kept` names what its episodes are)."""
+    from lerobot.configs import parser
+
+    def command(cfg):
+        report = run(cfg)
+        logging.getLogger(run.__module__).info(report.summary(kept))
+        return report
+
+    command.__annotations__ = {"cfg": config_class}  # what parser.wrap parses the command line into
+    return parser.wrap()(command)
