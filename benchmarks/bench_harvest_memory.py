@@ -58,23 +58,17 @@ class PeakRss:
 
 
 def save_random_policy(path: Path, env_cfg) -> None:
-    """A randomly initialised `juicer_dp` for `env_cfg`'s features, saved with its processors."""
-    import numpy as np
-    import torch
-    from lerobot.configs import FeatureType
-    from lerobot.envs.utils import env_to_policy_features
-    from lerobot.policies.factory import make_pre_post_processors
-
+    """A randomly initialised small `juicer_dp` for `env_cfg`'s features, saved with its processors."""
     import lerobot_policy_juicer  # noqa: F401  (registers juicer_dp)
-    from lerobot_juicer.envs.robot_catalog import get_robot
     from lerobot_juicer.policies.juicer_dp.configuration_juicer_dp import JuicerDPConfig
     from lerobot_juicer.policies.juicer_dp.modeling_juicer_dp import JuicerDPPolicy
+    from lerobot_juicer.testing.policies import save_random_policy as save
 
-    torch.manual_seed(0)
-    features = env_to_policy_features(env_cfg)
-    cfg = JuicerDPConfig(
-        input_features={k: v for k, v in features.items() if v.type is not FeatureType.ACTION},
-        output_features={k: v for k, v in features.items() if v.type is FeatureType.ACTION},
+    save(
+        path,
+        env_cfg,
+        JuicerDPConfig,
+        JuicerDPPolicy,
         use_language=False,
         resize_shape=(64, 64),
         horizon=16,
@@ -83,17 +77,7 @@ def save_random_policy(path: Path, env_cfg) -> None:
         image_feature_dim=32,
         diffusion_step_embed_dim=32,
         num_inference_steps=2,
-        device="cpu",
     )
-    real = get_robot(env_cfg.robot).real_ranges.astype(np.float32)
-    stats = {
-        "observation.state": {"min": real[:, 0], "max": real[:, 1]},
-        "action": {"min": real[:, 0], "max": real[:, 1]},
-    }
-    pre, post = make_pre_post_processors(cfg, dataset_stats=stats)
-    JuicerDPPolicy(cfg).save_pretrained(path)
-    pre.save_pretrained(path)
-    post.save_pretrained(path)
 
 
 def main() -> None:

@@ -41,3 +41,19 @@ def chromium(window_size: str):
     finally:
         driver.quit()
         shutil.rmtree(profile, ignore_errors=True)
+
+
+class BrowserPage:
+    """A local page open in the browser: its driver, a one-minute wait, and its `#status` data attributes."""
+
+    def __init__(self, driver, url):
+        from selenium.webdriver.support.ui import WebDriverWait
+
+        self.driver, self.wait = driver, WebDriverWait(driver, 60)
+        driver.get(url)
+
+    def until(self, condition):
+        return self.wait.until(lambda _: condition())
+
+    def status(self, name):
+        return self.driver.find_element("id", "status").get_attribute(f"data-{name}")

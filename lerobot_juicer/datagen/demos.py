@@ -6,7 +6,7 @@ import logging
 from dataclasses import dataclass, field
 
 from lerobot_juicer.datagen.dataset.config import GenerationConfig, GenerationReport
-from lerobot_juicer.datagen.dataset.generate import generate
+from lerobot_juicer.datagen.dataset.generate import generate_for_env
 from lerobot_juicer.datagen.recording.producers import ExpertProducer
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
 
@@ -92,16 +92,10 @@ def _run_teleop(cfg: DemosConfig) -> GenerationReport:
 
 
 def _generate(cfg: DemosConfig, producer) -> GenerationReport:
-    from lerobot_juicer.envs.robot_catalog import get_robot
-
-    robot = get_robot(cfg.env.robot)
-    return generate(
+    return generate_for_env(
         cfg,
-        env_kwargs=cfg.env.generation_kwargs(),
-        features=cfg.env.dataset_features(),
-        fps=cfg.env.fps,
-        robot_type=robot.lerobot_robot_type or robot.name,
-        source=producer,
+        cfg.env,
+        producer,
         generator="juicer-demos",
         card_details={
             "teleop": cfg.teleop.type,

@@ -50,46 +50,11 @@ class Preset:
     num_workers: int = 8
 
 
+# `quick` fits a 2-core CPU (its policy is `lerobot_juicer/configs/juicer_dp_quick.json`: clean-chunk
+# prediction at a high learning rate, what a short CPU run fits, see docs/NOTES.md); `paper` is JUICER's scale.
 PRESETS: dict[str, Preset] = {
-    "quick": Preset(
-        demos=8,
-        augment=24,
-        train_steps=1500,
-        retrain_steps=600,
-        eval_episodes=10,
-        harvest_episodes=10,
-        batch_size=64,
-        obs_type="state",
-        image_size=64,
-        device="cpu",
-        policy_args=(
-            "--policy.cameras=[]",
-            "--policy.use_language=false",
-            "--policy.horizon=16",
-            "--policy.n_action_steps=8",
-            "--policy.down_dims=[64,128,256]",
-            "--policy.diffusion_step_embed_dim=64",
-            # Clean-chunk prediction at a high learning rate: what a short CPU run fits (docs/NOTES.md).
-            "--policy.prediction_type=sample",
-            "--policy.optimizer_lr=0.001",
-            "--policy.scheduler_warmup_steps=100",
-        ),
-        retrain_from="train_1",
-        num_workers=0,
-    ),
-    "paper": Preset(
-        demos=50,
-        augment=200,
-        train_steps=100_000,
-        retrain_steps=100_000,
-        eval_episodes=50,
-        harvest_episodes=50,
-        batch_size=256,
-        obs_type="pixels_agent_pos",
-        image_size=224,
-        device="cuda",
-        policy_args=("--policy.use_ema=true", "--policy.use_language=false"),
-    ),
+    name: Preset(**{**sizes, "policy_args": tuple(sizes["policy_args"])})
+    for name, sizes in json.loads(Path(__file__).with_name("presets.json").read_text()).items()
 }
 # The quick sizes seen through both cameras (64², one ResNet each) and the joints, without the part
 # poses of `environment_state`: what a policy on a real arm could see.

@@ -37,12 +37,11 @@ def run(cfg: QuickstartConfig) -> dict:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from lerobot_juicer.datagen.dataset.config import DatasetConfig, GenerationConfig
-    from lerobot_juicer.datagen.dataset.generate import generate
+    from lerobot_juicer.datagen.dataset.generate import generate_for_env
     from lerobot_juicer.datagen.dataset.pictures import save_contact_sheet
     from lerobot_juicer.datagen.experts.peg_waypoints import PegWaypointFactory
     from lerobot_juicer.datagen.recording.producers import ExpertProducer
     from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
-    from lerobot_juicer.envs.robot_catalog import get_robot
 
     env_cfg = JuicerAssemblyEnvConfig(
         task="peg_in_hole",
@@ -58,15 +57,8 @@ def run(cfg: QuickstartConfig) -> dict:
         keep_failures=True,
         max_attempts=1,
     )
-    report = generate(
-        gen,
-        env_cfg.generation_kwargs(),
-        env_cfg.dataset_features(),
-        env_cfg.fps,
-        get_robot(cfg.robot).lerobot_robot_type,
-        ExpertProducer(PegWaypointFactory()),
-        generator="quickstart (scripted peg-in-hole)",
-    )
+    producer = ExpertProducer(PegWaypointFactory())
+    report = generate_for_env(gen, env_cfg, producer, generator="quickstart (scripted peg-in-hole)")
     reloaded = LeRobotDataset(cfg.repo_id, root=root)
     # Front over wrist camera at six moments of the first episode, decoded back from the dataset's videos.
     save_contact_sheet(reloaded, cfg.output_dir / "contact_sheet.png")

@@ -42,21 +42,11 @@ def record_holding_episodes(root, repo_id: str, episodes: int = 1, steps: int = 
     """`episodes` pose-holding episodes written to `root` by the real runner and writer (every attempt
     kept, one attempt each), in a peg_in_hole env built from `JuicerAssemblyEnvConfig(**env_fields)`."""
     from lerobot_juicer.datagen.dataset.config import DatasetConfig, GenerationConfig
-    from lerobot_juicer.datagen.dataset.generate import generate
+    from lerobot_juicer.datagen.dataset.generate import generate_for_env
     from lerobot_juicer.datagen.recording.producers import ExpertProducer
     from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
 
     env_cfg = JuicerAssemblyEnvConfig(**{"task": "peg_in_hole", **env_fields})
-    return generate(
-        GenerationConfig(
-            dataset=DatasetConfig(repo_id=repo_id, root=root, num_episodes=episodes),
-            keep_failures=True,
-            max_attempts=1,
-        ),
-        env_cfg.generation_kwargs(),
-        env_cfg.dataset_features(),
-        env_cfg.fps,
-        "so100_follower",
-        ExpertProducer(HoldPoseFactory(steps)),
-        generator="test",
-    )
+    dataset = DatasetConfig(repo_id=repo_id, root=root, num_episodes=episodes)
+    gen = GenerationConfig(dataset=dataset, keep_failures=True, max_attempts=1)
+    return generate_for_env(gen, env_cfg, ExpertProducer(HoldPoseFactory(steps)), generator="test")

@@ -29,7 +29,7 @@ from lerobot_juicer.datagen.dataset.generate import generate
 from lerobot_juicer.datagen.recording.producers import ExpertProducer
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
 from lerobot_juicer.testing.doubles import HoldPoseFactory, record_holding_episodes
-from tests.browser import chromium
+from tests.browser import BrowserPage, chromium
 
 SIZE = 32
 HOLD_STEPS = 8  # + 5 settle frames: 13 frames per episode
@@ -264,21 +264,12 @@ def browser():
         yield driver
 
 
-class Page:
+class Page(BrowserPage):
     """The annotation page in the browser: keys in, status line out."""
 
     def __init__(self, driver, url):
-        from selenium.webdriver.support.ui import WebDriverWait
-
-        self.driver, self.wait = driver, WebDriverWait(driver, 60)
-        driver.get(url)
+        super().__init__(driver, url)
         self.until(lambda: self.status("frame") is not None)  # loaded: keys are listened to
-
-    def until(self, condition):
-        return self.wait.until(lambda _: condition())
-
-    def status(self, name):
-        return self.driver.find_element("id", "status").get_attribute(f"data-{name}")
 
     def text(self, element_id):
         return self.driver.find_element("id", element_id).text

@@ -8,7 +8,7 @@ from lerobot.processor import PolicyProcessorPipeline
 from lerobot.processor.converters import policy_action_to_transition, transition_to_policy_action
 
 from lerobot_juicer.datagen.dataset.config import DatasetConfig
-from lerobot_juicer.datagen.dataset.generate import generate
+from lerobot_juicer.datagen.dataset.generate import generate_for_env
 from lerobot_juicer.datagen.experts.peg_waypoints import PegWaypointExpert
 from lerobot_juicer.datagen.harvest.harvest import HarvestConfig, HarvestProducer, PolicyRef, load_policy
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
@@ -53,12 +53,9 @@ def test_harvest_keeps_only_successes_and_records_sim_state(tmp_path):
         batch_size=2,
     )
 
-    report = generate(
+    report = generate_for_env(
         gen,
-        env_cfg.generation_kwargs(),
-        env_cfg.dataset_features(),
-        30,
-        "so100_follower",
+        env_cfg,
         source,
         generator="juicer-harvest",
     )

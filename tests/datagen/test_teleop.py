@@ -9,7 +9,7 @@ from lerobot_juicer.datagen.recording.episode import Source, Undo
 from lerobot_juicer.datagen.recording.recorder import record_episode
 from lerobot_juicer.datagen.teleop import (
     TELEOP_KINDS,
-    GamepadSource,
+    GamepadDevice,
     GripperCommand,
     LiveKeyboard,
     ScriptedKeys,
@@ -203,7 +203,7 @@ def test_leader_rate_limit_and_undo_keys(env):
 def test_a_lerobot_leader_in_other_units_is_refused(tmp_path):
     koch_env = JuicerAssemblyEnv(robot="koch", obs_type="state")
     expert = make_teleop_expert("so100_leader", port="/dev/null", keys=None, calibration_dir=tmp_path)
-    assert type(expert.source.teleop).__name__ == "SOLeader"  # LeRobot's own class, not connected
+    assert type(expert.device.teleop).__name__ == "SOLeader"  # LeRobot's own class, not connected
     koch_env.reset(seed=0)
     with pytest.raises(ValueError, match="degrees"):
         expert.reset(koch_env, np.random.default_rng(0))
@@ -290,13 +290,13 @@ def test_gamepad_source_maps_lerobot_gamepad_output():
     from lerobot.teleoperators.utils import TeleopEvents
 
     action = {"delta_x": 1.0, "delta_y": -0.5, "delta_z": 0.0, "gripper": 2}
-    command = GamepadSource(teleop=FakeGamepad(action, {TeleopEvents.SUCCESS: True})).poll()
+    command = GamepadDevice(teleop=FakeGamepad(action, {TeleopEvents.SUCCESS: True})).poll()
     np.testing.assert_array_equal(command.motion, [1.0, -0.5, 0.0, 0.0, 0.0, 0.0])
     assert command.gripper is GripperCommand.OPEN and command.events == {TeleopEvent.DONE}
     flags = {TeleopEvents.TERMINATE_EPISODE: True, TeleopEvents.RERECORD_EPISODE: True}
-    assert GamepadSource(teleop=FakeGamepad(action, flags)).poll().events == {TeleopEvent.UNDO}
+    assert GamepadDevice(teleop=FakeGamepad(action, flags)).poll().events == {TeleopEvent.UNDO}
     flags = {TeleopEvents.TERMINATE_EPISODE: True}
-    assert GamepadSource(teleop=FakeGamepad(action, flags)).poll().events == {TeleopEvent.DISCARD}
+    assert GamepadDevice(teleop=FakeGamepad(action, flags)).poll().events == {TeleopEvent.DISCARD}
 
 
 def test_gamepad_without_its_package_fails_clearly():

@@ -27,7 +27,7 @@ from lerobot_juicer.datagen.teleop import (
 from lerobot_juicer.datagen.teleop.live import Pacer, TeleopSession
 from lerobot_juicer.datagen.teleop.view import View, make_view, resolve_view
 from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
-from tests.browser import INSTALL_HINT, chromium
+from tests.browser import INSTALL_HINT, BrowserPage, chromium
 
 SEED = 3
 FPS = 30
@@ -128,17 +128,11 @@ def browser():
         yield driver
 
 
-class LivePage:
+class LivePage(BrowserPage):
     """The live view in the browser: the frame counter and the pixels of the picture shown."""
 
-    def __init__(self, driver, url):
-        from selenium.webdriver.support.ui import WebDriverWait
-
-        self.driver, self.wait = driver, WebDriverWait(driver, 60)
-        driver.get(url)
-
     def seq(self) -> int:
-        return int(self.driver.find_element("id", "status").get_attribute("data-seq") or 0)
+        return int(self.status("seq") or 0)
 
     def until_seq(self, seq: int) -> int:
         self.wait.until(lambda _: self.seq() >= seq)
@@ -242,7 +236,7 @@ def test_the_key_endpoint_refuses_bad_requests():
         assert _post(url, {"held": "w"})[0] == 400
         assert _post(url, {"held": ["w"]}, content_type="text/plain")[0] == 415  # no cross-site posts
         assert _post(url, {"held": ["w", "space"]}) == (200, {"held": ["space", "w"]})
-        assert session.expert.source.poll().motion[0] == 1.0  # the device got them
+        assert session.expert.device.poll().motion[0] == 1.0  # the device got them
 
 
 def _post(url, payload, content_type="application/json"):
@@ -281,7 +275,7 @@ def test_views_follow_the_display(monkeypatch, tmp_path):
     assert resolve_view("auto", BrowserKeys()) == "web"  # the page's keys need the page…
     leader = make_teleop_expert(
         "so100_leader", port="/dev/null", keys=BrowserKeys(), calibration_dir=tmp_path
-    ).source  # LeRobot's own leader class, never connected
+    ).device  # LeRobot's own leader class, never connected
     assert resolve_view("auto", leader) == "web"  # …also as a leader arm's undo/done keys
     with pytest.raises(ValueError, match="--teleop.view=web"):
         resolve_view("mujoco", BrowserKeys())

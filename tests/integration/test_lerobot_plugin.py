@@ -75,44 +75,23 @@ def test_so100_features_equal_the_real_followers():
 
 def _save_tiny_diffusion_policy(path: Path, env_cfg) -> None:
     """A randomly initialised LeRobot `diffusion` policy sized for our state-only env, with processors."""
-    import numpy as np
-    import torch
-    from lerobot.configs import FeatureType
-    from lerobot.envs.utils import env_to_policy_features
     from lerobot.policies.diffusion.configuration_diffusion import DiffusionConfig
     from lerobot.policies.diffusion.modeling_diffusion import DiffusionPolicy
-    from lerobot.policies.factory import make_pre_post_processors
 
-    from lerobot_juicer.envs.robot_catalog import get_robot
+    from lerobot_juicer.testing.policies import save_random_policy
 
-    torch.manual_seed(0)
-    features = env_to_policy_features(env_cfg)
-    cfg = DiffusionConfig(
-        input_features={k: v for k, v in features.items() if v.type is not FeatureType.ACTION},
-        output_features={k: v for k, v in features.items() if v.type is FeatureType.ACTION},
+    save_random_policy(
+        path,
+        env_cfg,
+        DiffusionConfig,
+        DiffusionPolicy,
         n_obs_steps=1,
         horizon=8,
         n_action_steps=4,
         down_dims=(16, 32),
         num_inference_steps=2,
         diffusion_step_embed_dim=16,
-        device="cpu",
     )
-    policy = DiffusionPolicy(cfg)
-    real = get_robot(env_cfg.robot).real_ranges.astype(np.float32)
-    n_env = features["observation.environment_state"].shape[0]
-    stats = {
-        "observation.state": {"min": real[:, 0], "max": real[:, 1]},
-        "action": {"min": real[:, 0], "max": real[:, 1]},
-        "observation.environment_state": {
-            "min": -np.ones(n_env, np.float32),
-            "max": np.ones(n_env, np.float32),
-        },
-    }
-    pre, post = make_pre_post_processors(cfg, dataset_stats=stats)
-    policy.save_pretrained(path)
-    pre.save_pretrained(path)
-    post.save_pretrained(path)
 
 
 @pytest.mark.slow

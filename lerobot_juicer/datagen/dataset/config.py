@@ -111,12 +111,12 @@ class GenerationConfig:
 @dataclass
 class GenerationReport:
     root: Path
-    episodes_written: int
-    episodes_failed: int
-    attempts: int
-    successes: int
-    frames: int
-    seconds: float
+    episodes_written: int = 0
+    episodes_failed: int = 0
+    attempts: int = 0
+    successes: int = 0
+    frames: int = 0
+    seconds: float = 0.0
     pushed: bool | None = None
     failure_reasons: dict[str, int] = field(default_factory=dict)
 

@@ -16,7 +16,7 @@ import shutil
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -44,7 +44,7 @@ class _WorkerJob:
     worker_id: int
     indices: list[int]
     env_kwargs: dict
-    source: Any
+    producer: Any
     spec: DatasetSpec
     work_root: Path
     base_seed: int
@@ -83,7 +83,7 @@ def _generate_episodes(job: _WorkerJob, env, work: WorkDir, writer: PartWriter, 
             attempts += 1
             start = time.perf_counter()
             try:
-                episode = job.source(env, seed=seed, index=index)
+                episode = job.producer(env, seed=seed, index=index)
             except PlanningFailed as e:
                 reasons.append(f"planning failed: {e}")
                 continue
@@ -145,12 +145,12 @@ def generate(
     features: dict[str, dict],
     fps: int,
     robot_type: str,
-    source: EpisodeProducer,
+    producer: EpisodeProducer,
     generator: str,
     card_details: dict[str, Any] | None = None,
     state_size: int | None = None,
 ) -> GenerationReport:
-    """Run `source` for `gen.dataset.num_episodes` episodes; leave one merged dataset at `gen.dataset.local_root()`.
+    """Run `producer` for `gen.dataset.num_episodes` episodes; leave one merged dataset at `gen.dataset.local_root()`.
 
     One run per root at a time (the work folder's lock). An existing dataset there is replaced only
     once the new one is complete; `--resume` continues only a work folder with this run's fingerprint.
@@ -175,7 +175,7 @@ def generate(
                 w,
                 todo[w::n_workers],
                 env_kwargs,
-                source,
+                producer,
                 spec,
                 work.root,
                 gen.seed,
@@ -216,6 +216,25 @@ def generate(
     return report
 
 
+def generate_for_env(
+    gen: GenerationConfig,
+    env_cfg,
+    producer: EpisodeProducer,
+    generator: str,
+    card_details: dict[str, Any] | None = None,
+) -> GenerationReport:
+    """`generate` for episodes of the env a `JuicerAssemblyEnvConfig` describes: its generation kwargs,
+    its dataset features (the real follower's schema), its fps and the follower's robot type."""
+    from lerobot_juicer.envs.robot_catalog import get_robot
+
+    robot = get_robot(env_cfg.robot)
+    robot_type = robot.lerobot_robot_type or robot.name
+    features = env_cfg.dataset_features()
+    return generate(
+        gen, env_cfg.generation_kwargs(), features, env_cfg.fps, robot_type, producer, generator, card_details
+    )
+
+
 def _dataset_spec(
     gen: GenerationConfig,
     env_kwargs: dict,
@@ -239,46 +258,40 @@ def _dataset_spec(
 
 
 class _Progress:
-    """Counts of this run (on top of a resumed run's completed episodes) and the progress bar."""
+    """This run's counts, on top of a resumed run's completed episodes, and the progress bar."""
 
     def __init__(self, generator: str, todo: int, done: dict[int, dict], failed: int):
-        self.attempts = sum(m["attempts"] for m in done.values())
-        self.successes = sum(m["success"] for m in done.values())
-        self.frames, self.failed, self.reasons = 0, failed, {}
+        attempts, successes = (
+            sum(m["attempts"] for m in done.values()),
+            sum(m["success"] for m in done.values()),
+        )
+        self.totals = GenerationReport(
+            root=Path(), episodes_failed=failed, attempts=attempts, successes=successes
+        )
         self.start = time.perf_counter()
-        self.seconds = 0.0
         self.bar = tqdm(total=todo, desc=generator, unit="ep")
 
     def consume(self, kind: str, meta: dict) -> None:
         if kind == "worker_done":
             return
-        self.attempts += meta["attempts"]
-        self.successes += int(meta.get("success", False))
-        self.frames += meta.get("frames", 0)
-        self.failed += kind == "failed"
+        t = self.totals
+        t.attempts += meta["attempts"]
+        t.successes += int(meta.get("success", False))
+        t.frames += meta.get("frames", 0)
+        t.episodes_failed += kind == "failed"
         for r in meta.get("reasons", []):
-            self.reasons[r] = self.reasons.get(r, 0) + 1
+            t.failure_reasons[r] = t.failure_reasons.get(r, 0) + 1
         self.bar.update(1)
         self.bar.set_postfix(
-            success=f"{self.successes / max(self.attempts, 1):.0%}",
-            fps=f"{self.frames / (time.perf_counter() - self.start):.0f}",
+            success=f"{t.success_rate:.0%}", fps=f"{t.frames / (time.perf_counter() - self.start):.0f}"
         )
 
     def close(self) -> None:
         self.bar.close()
-        self.seconds = time.perf_counter() - self.start
+        self.totals.seconds = time.perf_counter() - self.start
 
     def report(self, root: Path, episodes_written: int) -> GenerationReport:
-        return GenerationReport(
-            root=root,
-            episodes_written=episodes_written,
-            episodes_failed=self.failed,
-            attempts=self.attempts,
-            successes=self.successes,
-            frames=self.frames,
-            seconds=self.seconds,
-            failure_reasons=self.reasons,
-        )
+        return replace(self.totals, root=root, episodes_written=episodes_written)
 
 
 def _run_jobs(jobs: list[_WorkerJob], work: WorkDir, progress: _Progress) -> None:

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_juicer.datagen.dataset.config import DatasetConfig, GenerationConfig, GenerationReport
-from lerobot_juicer.datagen.dataset.generate import generate
+from lerobot_juicer.datagen.dataset.generate import generate_for_env
 from lerobot_juicer.datagen.dataset.writer import WorkDir
 from lerobot_juicer.datagen.recording.episode import Episode, Frame, Source
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
@@ -242,20 +242,14 @@ def run(cfg: HarvestConfig) -> GenerationReport:
         raise ValueError(f"--batch_size must be positive, got {cfg.batch_size}")
     cfg.batch_size = min(cfg.batch_size, cfg.dataset.num_episodes)
     load_policy(cfg.policy, cfg.env)  # fail before any work on a missing policy or mismatched features
-    from lerobot_juicer.envs.robot_catalog import get_robot
-
-    robot = get_robot(cfg.env.robot)
     cfg.keep_failures = cfg.keep_failures or cfg.min_parts_assembled > 0
     # Frames wait beside the dataset's parts (the work folder's tmp/, emptied at every start).
     spill_dir = WorkDir(cfg.dataset.local_root()).tmp
-    source = HarvestProducer(cfg.policy, cfg.env, cfg.batch_size, cfg.min_parts_assembled, spill_dir)
-    return generate(
+    producer = HarvestProducer(cfg.policy, cfg.env, cfg.batch_size, cfg.min_parts_assembled, spill_dir)
+    return generate_for_env(
         cfg,
-        cfg.env.generation_kwargs(),
-        cfg.env.dataset_features(),
-        cfg.env.fps,
-        robot.lerobot_robot_type or robot.name,
-        source,
+        cfg.env,
+        producer,
         generator="juicer-harvest",
         card_details={"policy": cfg.policy.path, "training_step": training_step(cfg.policy.path)},
     )

@@ -1,8 +1,8 @@
-"""What every teleop input source reports per control step, and the keyboard's key map as data.
+"""What every teleop input device reports per control step, and the keyboard's key map as data.
 
-Input devices differ wildly (held keys, analogue sticks, a leader arm's encoders), so each source
+Input devices differ wildly (held keys, analogue sticks, a leader arm's encoders), so each device
 reduces its device to one `TeleopCommand` per step and the expert only ever sees that. Keyboards share
-one translation from "keys held this step" to a command, `KeySource`, so the live keyboard and the
+one translation from "keys held this step" to a command, `KeyDevice`, so the live keyboard and the
 scripted replay used by tests behave identically.
 """
 
@@ -42,7 +42,7 @@ class TeleopCommand:
     """One control step of operator input.
 
     `motion` holds per-axis deflections in [-1, 1] (order `MOTION_AXES`); the expert scales them by its
-    step sizes, so sources never need to know the control rate. `joints`, when set, is a leader arm's
+    step sizes, so devices never need to know the control rate. `joints`, when set, is a leader arm's
     reading (`<motor>.pos` → real units) and replaces the Cartesian fields.
     """
 
@@ -114,7 +114,7 @@ def key_name(key: object) -> str | None:
 class TeleopDevice:
     """An input device as the expert sees it: one `poll` per control step, plus lifecycle hooks.
 
-    The hooks default to doing nothing so that simple sources (scripts, fakes) only write `poll`.
+    The hooks default to doing nothing so that simple devices (scripts, fakes) only write `poll`.
     """
 
     def connect(self) -> None:
@@ -127,13 +127,13 @@ class TeleopDevice:
         """A new episode begins (a script rewinds; live devices keep their state)."""
 
     def check(self, env) -> None:
-        """Raise ValueError when this source cannot drive `env` (e.g. a leader arm in other units)."""
+        """Raise ValueError when this device cannot drive `env` (e.g. a leader arm in other units)."""
 
     def poll(self) -> TeleopCommand:
         raise NotImplementedError
 
 
-class KeySource(TeleopDevice):
+class KeyDevice(TeleopDevice):
     """Turns the set of keys held at each step into a `TeleopCommand` through a key map.
 
     Motion keys act while held; press controls fire on the step a key goes down, so holding `u` undoes

@@ -1,4 +1,4 @@
-"""Input sources: scripted keys, LeRobot's keyboard and gamepad teleoperators, LeRobot leader arms.
+"""Input devices: scripted keys, LeRobot's keyboard and gamepad teleoperators, LeRobot leader arms.
 
 LeRobot's device classes are used as they are (connect, `get_action`, `get_teleop_events`), wrapped so
 that each yields `TeleopCommand`s; their optional dependencies (pynput, pygame, hidapi) are checked
@@ -18,7 +18,7 @@ import numpy as np
 
 from lerobot_juicer.datagen.teleop.commands import (
     GripperCommand,
-    KeySource,
+    KeyDevice,
     TeleopCommand,
     TeleopDevice,
     TeleopEvent,
@@ -43,7 +43,7 @@ class TeleopClosedError(UserError, RuntimeError):
     """The operator closed the device mid-episode (LeRobot's keyboard stops listening on Esc)."""
 
 
-class ScriptedKeys(KeySource):
+class ScriptedKeys(KeyDevice):
     """Replays the keys held at each step: headless teleop for tests, demos and bug reports.
 
     Each step is one key name or a collection of key names held together; `[]` holds nothing. A key in
@@ -73,7 +73,7 @@ class ScriptedKeys(KeySource):
         return TeleopCommand(command.motion, command.gripper, command.events | {TeleopEvent.DONE})
 
 
-class LiveKeyboard(KeySource):
+class LiveKeyboard(KeyDevice):
     """The local keyboard through LeRobot's `KeyboardTeleop` (pynput), whose actions are the held keys.
 
     Presses shorter than one control step (33 ms at 30 fps) can be missed, as LeRobot reports key state
@@ -104,7 +104,7 @@ class LiveKeyboard(KeySource):
         return {n for n in map(key_name, self.teleop.get_action()) if n is not None}
 
 
-class BrowserKeys(KeySource):
+class BrowserKeys(KeyDevice):
     """Keys held on the live-view page (`--teleop.type=browser`): teleop where no desktop keyboard is read.
 
     The page sends the set of held keys on every key-down and key-up (`update`, from the server's
@@ -156,7 +156,7 @@ def _lerobot_keyboard():
 _GAMEPAD_GRIPPER = (GripperCommand.CLOSE, GripperCommand.STAY, GripperCommand.OPEN)
 
 
-class GamepadSource(TeleopDevice):
+class GamepadDevice(TeleopDevice):
     """A gamepad through LeRobot's `GamepadTeleop`: translation from the sticks, gripper, episode keys.
 
     LeRobot's gamepad exposes x/y/z deltas and no rotation, so wrist pitch/roll stay where they are;
@@ -219,15 +219,15 @@ LEROBOT_LEADERS: dict[str, str] = {
 }
 
 
-class LeaderArmSource(TeleopDevice):
+class LeaderArmDevice(TeleopDevice):
     """A LeRobot leader arm: its `get_action()` (`<motor>.pos` in follower units) is the joint target.
 
-    A leader arm has no buttons, so undo / done / discard come from `keys` (any `KeySource`: the live
+    A leader arm has no buttons, so undo / done / discard come from `keys` (any `KeyDevice`: the live
     keyboard or a script); only their press controls are used. Without keys an episode ends at the
     recorder's step limit.
     """
 
-    def __init__(self, teleop: Any, keys: KeySource | None = None, units: str | None = None):
+    def __init__(self, teleop: Any, keys: KeyDevice | None = None, units: str | None = None):
         self.teleop, self.keys = teleop, keys
         self.units = units  # the follower units the leader reports; None when unknown (e.g. a fake)
 
@@ -237,13 +237,13 @@ class LeaderArmSource(TeleopDevice):
         kind: str,
         port: str | None = None,
         teleop: Any = None,
-        keys: KeySource | str | None = "keyboard",
+        keys: KeyDevice | str | None = "keyboard",
         **config: Any,
-    ) -> LeaderArmSource:
+    ) -> LeaderArmDevice:
         """Build LeRobot's teleoperator `kind` on `port` (or wrap a ready `teleop`), plus its event keys.
 
         `config` goes to LeRobot's config class (`id`, `calibration_dir`, `use_degrees`…); `keys` is a
-        `KeySource`, "keyboard" for the live keyboard, or None.
+        `KeyDevice`, "keyboard" for the live keyboard, or None.
         """
         units = None
         if teleop is None:

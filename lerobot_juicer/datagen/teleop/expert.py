@@ -1,10 +1,10 @@
-"""`TeleopExpert`: an operator's input source as an `Expert`, with JUICER's undo.
+"""`TeleopExpert`: an operator's input device as an `Expert`, with JUICER's undo.
 
-Cartesian sources (keyboard, gamepad) move a tcp *target* that the expert keeps and turns into joint
+Cartesian devices (keyboard, gamepad) move a tcp *target* that the expert keeps and turns into joint
 targets with the env's IK every step; integrating onto a kept target rather than onto the measured
 pose keeps a held key from drifting as the arm lags. Leader arms give joint targets directly. Either
 way `act` returns joint targets in the follower's real units, so teleop episodes share the schema of
-every other source.
+every other device.
 
 Undo has two halves: the recorder restores the simulation state and drops the frames, and the expert
 restores its own target from before the dropped frames, so the demonstration resumes exactly where it
@@ -75,8 +75,8 @@ class TeleopExpert:
     write such an episode. Call `close()` (or use it as a context manager) to release the device.
     """
 
-    def __init__(self, source: TeleopDevice, settings: TeleopSettings | None = None):
-        self.source = source
+    def __init__(self, device: TeleopDevice, settings: TeleopSettings | None = None):
+        self.device = device
         self.settings = settings or TeleopSettings()
         self.discarded = False
         self._env: JuicerAssemblyEnv | None = None
@@ -89,9 +89,9 @@ class TeleopExpert:
                 f"TeleopExpert returns joint targets; make the env with action_space='joint' "
                 f"(got {env.action_mode!r})"
             )
-        self.source.check(env)
-        self.source.connect()
-        self.source.start_episode()
+        self.device.check(env)
+        self.device.connect()
+        self.device.start_episode()
         self._env, self.discarded, self._history = env, False, []
         pose = env.ee_pose()
         joints = env.joint_positions()
@@ -99,7 +99,7 @@ class TeleopExpert:
         self._target = _Target(joints, pose[:3].copy(), rot6d_to_matrix(pose[3:9]), float(pose[9]))
 
     def act(self, observation: dict[str, Any]) -> np.ndarray | Undo | None:
-        command = self.source.poll()
+        command = self.device.poll()
         for event, handler in self._EVENT_HANDLERS.items():  # in priority order: discard wins
             if event in command.events:
                 return handler(self)
@@ -113,7 +113,7 @@ class TeleopExpert:
         return self._target.position.copy()
 
     def close(self) -> None:
-        self.source.disconnect()
+        self.device.disconnect()
 
     def __enter__(self) -> TeleopExpert:
         return self

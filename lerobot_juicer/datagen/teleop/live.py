@@ -7,7 +7,7 @@ views (`view.py`). The session owns the teleop expert's device and the views and
 on every way out: the end of the run, an exception, Ctrl+C.
 
     with TeleopSession(make_teleop_expert("keyboard"), view="web") as session:
-        generate(cfg, ..., source=session)
+        generate(cfg, ..., producer=session)
 """
 
 from __future__ import annotations
@@ -129,7 +129,7 @@ class TeleopSession:
         self.producer = ExpertProducer(self._the_expert, source=Source.TELEOP, **producer_options)
         self.live: LiveEnv | None = None  # around the env of the latest episode
         try:
-            self.views = [v for v in [make_view(view, source=expert.source, host=host, port=port)] if v]
+            self.views = [v for v in [make_view(view, device=expert.device, host=host, port=port)] if v]
         except BaseException:
             expert.close()
             raise

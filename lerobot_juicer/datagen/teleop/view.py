@@ -33,7 +33,7 @@ from lerobot_juicer.datagen.annotation.web import (
     encode_jpeg,
 )
 from lerobot_juicer.datagen.dataset.pictures import tile
-from lerobot_juicer.datagen.teleop.commands import KeySource, describe_keymap
+from lerobot_juicer.datagen.teleop.commands import KeyDevice, describe_keymap
 from lerobot_juicer.datagen.teleop.devices import BrowserKeys, TeleopUnavailableError
 
 logger = logging.getLogger(__name__)
@@ -154,17 +154,17 @@ class WebView(View):
     """The cameras on a local page, served from a thread for as long as the view is open.
 
     Args:
-        source: the teleop device; a `BrowserKeys` is fed the keys held on the page.
+        device: the teleop device; a `BrowserKeys` is fed the keys held on the page.
         host, port: where to serve (port 0: any free one). The page has no login: keep it local.
     """
 
-    def __init__(self, source=None, host: str = "127.0.0.1", port: int = 8766):
+    def __init__(self, device=None, host: str = "127.0.0.1", port: int = 8766):
         self.board = FrameBoard()
-        key_source = keys_of(source)
-        keys = key_source if isinstance(key_source, BrowserKeys) else None
+        key_device = keys_of(device)
+        keys = key_device if isinstance(key_device, BrowserKeys) else None
         info = {
             "cameras": list(CAMERAS),
-            "keys": describe_keymap(key_source.keymap) if key_source is not None else "",
+            "keys": describe_keymap(key_device.keymap) if key_device is not None else "",
             "browser_keys": keys is not None,
         }
         try:
@@ -241,10 +241,10 @@ class MujocoView(View):
             self._viewer = None
 
 
-def keys_of(source) -> KeySource | None:
-    """The keys a device reads: a key source itself, or a leader arm's undo/done keys."""
-    keys = source if isinstance(source, KeySource) else getattr(source, "keys", None)
-    return keys if isinstance(keys, KeySource) else None
+def keys_of(device) -> KeyDevice | None:
+    """The keys a device reads: a key device itself, or a leader arm's undo/done keys."""
+    keys = device if isinstance(device, KeyDevice) else getattr(device, "keys", None)
+    return keys if isinstance(keys, KeyDevice) else None
 
 
 def has_display() -> bool:
@@ -263,14 +263,14 @@ def check_view(kind: str) -> None:
         raise ValueError(f"unknown teleop view {kind!r}; choose one of: {', '.join(VIEW_KINDS)}")
 
 
-def resolve_view(kind: str, source=None) -> str:
+def resolve_view(kind: str, device=None) -> str:
     """`kind` with "auto" made concrete: MuJoCo's viewer on a desktop, the web page elsewhere.
 
     Keys typed on the page (`BrowserKeys`, alone or as a leader arm's event keys) need the page, so
     they always get the web view.
     """
     check_view(kind)
-    if isinstance(keys_of(source), BrowserKeys):
+    if isinstance(keys_of(device), BrowserKeys):
         if kind not in ("auto", "web"):
             raise ValueError(
                 f"--teleop.type=browser reads keys from the web page: use --teleop.view=web, not {kind}"
@@ -281,7 +281,7 @@ def resolve_view(kind: str, source=None) -> str:
     return kind
 
 
-def make_view(kind: str, source=None, **options) -> View | None:
-    """The view `kind` ("auto", "web", "mujoco", "none") for a session driven by `source`."""
-    view = VIEWS[resolve_view(kind, source)]
-    return None if view is None else view(source=source, **options)
+def make_view(kind: str, device=None, **options) -> View | None:
+    """The view `kind` ("auto", "web", "mujoco", "none") for a session driven by `device`."""
+    view = VIEWS[resolve_view(kind, device)]
+    return None if view is None else view(device=device, **options)
