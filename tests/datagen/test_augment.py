@@ -41,7 +41,7 @@ def test_auto_annotation_marks_the_grasp_and_the_insertion(annotated_peg_demos):
         assert 40 <= grasp <= 70 and insertion > grasp + 50
 
 
-def test_augmented_episode_starts_perturbed_and_matches_the_source_at_the_check_point(
+def test_augmented_episode_starts_perturbed_and_flags_the_handover_to_the_demonstration(
     annotated_peg_demos, tmp_path
 ):
     report = _augment(annotated_peg_demos, tmp_path / "aug", n=2, radius=(0.03, 0.03))

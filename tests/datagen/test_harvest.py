@@ -86,10 +86,9 @@ def test_mismatched_policy_features_are_named(tmp_path):
         load_policy(PolicyRef(str(tmp_path / "p")), pixels_cfg)
 
 
-def test_unfetchable_policy_is_a_clear_error(tmp_path):
+def test_unfetchable_policy_is_a_clear_error():
     with pytest.raises(RuntimeError, match="local pretrained_model folder"):
         load_policy(PolicyRef("nobody/no_such_policy"), JuicerAssemblyEnvConfig())
-    assert not (tmp_path / "anything").exists()
 
 
 def _file_backed(array: np.ndarray) -> bool:
