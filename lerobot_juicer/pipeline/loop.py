@@ -45,8 +45,7 @@ class Preset:
     device: str
     policy_args: tuple[str, ...]
     retrain_from: str | None = None  # a stage whose checkpoint retraining starts from (None: from scratch)
-    # lerobot-train's data-loader processes; 0 loads in the training process, which suits machines whose
-    # few cores the training step's threads already fill.
+    # lerobot-train's data-loader processes (0 loads in the training process).
     num_workers: int = 8
 
 

@@ -108,8 +108,9 @@ def test_shipped_train_configs_parse(name):
         assert cfg.policy.use_ema
     else:
         assert cfg.policy.cameras == [] and max(cfg.policy.down_dims) <= 256  # state-only, small U-Net
-        # On a CPU the data loader runs in the training process: workers compete for the same cores.
-        assert cfg.policy.device == "cpu" and cfg.num_workers == 0
+        # Two loader workers overlap loading with the update (benchmarks/bench_train.py measured the step
+        # 0.83x of in-process loading on 2 cores).
+        assert cfg.policy.device == "cpu" and cfg.num_workers == 2
 
 
 def test_quick_config_trains_what_the_quick_pipeline_preset_trains():
