@@ -42,9 +42,9 @@ print(json.dumps({"steps_per_s": steps / dt, "cameras": 1}))
 
 
 def bench_ours(size: int, steps: int, task: str, robot: str) -> dict:
-    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+    from lerobot_juicer.envs.env import JuicerEnv
 
-    env = JuicerAssemblyEnv(task=task, robot=robot, image_size=(size, size))
+    env = JuicerEnv(task=task, robot=robot, image_size=(size, size))
     obs, _ = env.reset(seed=0)
     action = obs["agent_pos"]
     env.step(action)  # the renderer is created lazily on the first frame
@@ -59,9 +59,9 @@ def bench_raw(size: int, steps: int, task: str, robot: str) -> dict:
     """The same compiled model and control period with bare mj_step + mujoco.Renderer calls."""
     import mujoco
 
-    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+    from lerobot_juicer.envs.env import JuicerEnv
 
-    env = JuicerAssemblyEnv(task=task, robot=robot, image_size=(size, size))
+    env = JuicerEnv(task=task, robot=robot, image_size=(size, size))
     env.reset(seed=0)
     model, data = env.model, env.data
     ctrl = data.ctrl.copy()
@@ -87,9 +87,9 @@ def bench_raw(size: int, steps: int, task: str, robot: str) -> dict:
 
 def bench_noslip(steps: int, rounds: int, task: str, robot: str) -> dict[int, list[float]]:
     """State-only steps/s per no-slip iteration count (the scene's first, then 0), one entry per round."""
-    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+    from lerobot_juicer.envs.env import JuicerEnv
 
-    env = JuicerAssemblyEnv(task=task, robot=robot, obs_type="state")
+    env = JuicerEnv(task=task, robot=robot, obs_type="state")
     scene = env.options.noslip_iterations
     if scene == 0:
         raise SystemExit("the scene already runs without the no-slip pass: nothing to compare")

@@ -18,12 +18,12 @@ from lerobot_juicer.datagen.demos import ScriptedExpertFactory
 from lerobot_juicer.datagen.experts.pick_and_insert import EXPERTS
 from lerobot_juicer.datagen.recording.episode import PlanningFailed
 from lerobot_juicer.datagen.recording.producers import ExpertProducer
-from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+from lerobot_juicer.envs.env import JuicerEnv
 from lerobot_juicer.envs.robot_catalog import ROBOTS
 
 
 def run_cell(task: str, robot: str, seeds: int, noise: float) -> dict:
-    env = JuicerAssemblyEnv(task=task, robot=robot, obs_type="state")
+    env = JuicerEnv(task=task, robot=robot, obs_type="state")
     producer = ExpertProducer(
         ScriptedExpertFactory(task, noise), max_steps=int(env.task_impl.episode_seconds * env.options.fps)
     )

@@ -16,14 +16,14 @@ from pathlib import Path
 
 from lerobot_juicer.datagen.dataset.writer import DatasetSpec, WorkDir, merge, provenance_features, write_part
 from lerobot_juicer.datagen.recording.producers import ExpertProducer
-from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
+from lerobot_juicer.envs.env import JuicerEnv
 from lerobot_juicer.testing.doubles import HoldPoseFactory
 
 
 def _parts(folder: Path, episodes: int) -> list[Path]:
     cfg = JuicerAssemblyEnvConfig(task="peg_in_hole", observation_height=32, observation_width=32)
-    env = JuicerAssemblyEnv(**cfg.sim_kwargs())
+    env = JuicerEnv(**cfg.sim_kwargs())
     features = {**cfg.dataset_features(), **provenance_features(env.state_size)}
     spec = DatasetSpec("bench/merge", cfg.fps, features, "so100_follower")
     work = WorkDir(folder / "ds")

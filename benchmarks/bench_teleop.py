@@ -17,7 +17,7 @@ import numpy as np
 
 from lerobot_juicer.datagen.teleop import TeleopSession, make_teleop_expert
 from lerobot_juicer.datagen.teleop.view import View
-from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+from lerobot_juicer.envs.env import JuicerEnv
 
 
 class Clock(View):
@@ -29,7 +29,7 @@ class Clock(View):
 
 
 def run(obs_type: str, frames: int, size: int, fps: int, realtime: bool) -> dict:
-    env = JuicerAssemblyEnv(task="peg_in_hole", obs_type=obs_type, image_size=(size, size), fps=fps)
+    env = JuicerEnv(task="peg_in_hole", obs_type=obs_type, image_size=(size, size), fps=fps)
     clock = Clock()
     steps = ["w"] * (frames // 2) + ["e"] * (frames - frames // 2)
     with TeleopSession(

@@ -48,8 +48,8 @@ def main() -> None:
     from lerobot_juicer.datagen.demos import ScriptedExpertFactory
     from lerobot_juicer.datagen.experts.peg_waypoints import PegWaypointFactory
     from lerobot_juicer.datagen.recording.producers import ExpertProducer
-    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
     from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
+    from lerobot_juicer.envs.env import JuicerEnv
 
     env_cfg = JuicerAssemblyEnvConfig(
         task="peg_in_hole", observation_height=args.image_size, observation_width=args.image_size
@@ -58,7 +58,7 @@ def main() -> None:
     factory = PegWaypointFactory() if args.source == "waypoints" else ScriptedExpertFactory("peg_in_hole")
     source = ExpertProducer(factory)
 
-    env = JuicerAssemblyEnv(**kwargs)
+    env = JuicerEnv(**kwargs)
     source(env, seed=0, index=0)  # warm-up: renderer, IK
     start, cpu = time.perf_counter(), time.process_time()
     episodes = [source(env, seed=i, index=i) for i in range(args.episodes)]

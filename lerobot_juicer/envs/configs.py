@@ -72,7 +72,7 @@ class JuicerAssemblyEnvConfig(EnvConfig):
     features_map: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self):
-        get_task_class(self.task)  # unknown names fail here, listing the valid ones
+        get_task_class(self.task, "assembly")  # unknown names fail here, listing the valid ones
         robot = get_robot(self.robot)
         if self.action_space not in ACTION_SPACES:
             raise ValueError(
@@ -97,8 +97,8 @@ class JuicerAssemblyEnvConfig(EnvConfig):
                 )
                 self.features_map[f"pixels/{cam}"] = f"{OBS_IMAGES}.{cam}"
         if self.obs_type != "pixels_agent_pos":
-            n_parts = len(get_task_class(self.task).parts)
-            self.features["environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(7 * n_parts,))
+            n_env = len(get_task_class(self.task).environment_state_names())
+            self.features["environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(n_env,))
             self.features_map["environment_state"] = OBS_ENV_STATE
 
     @property
@@ -115,7 +115,7 @@ class JuicerAssemblyEnvConfig(EnvConfig):
         return int(round(seconds * self.fps))
 
     def sim_kwargs(self, **overrides) -> dict:
-        """Keyword arguments of `JuicerAssemblyEnv` for this config: the one place a config becomes an env."""
+        """Keyword arguments of `JuicerEnv` for this config: the one place a config becomes an env."""
         kwargs = {
             "task": self.task,
             "robot": self.robot,
@@ -125,7 +125,7 @@ class JuicerAssemblyEnvConfig(EnvConfig):
             "visualization_size": (self.visualization_height, self.visualization_width),
             "fps": self.fps,
             "randomness": self.randomness,
-            "clearance": self.clearance,
+            "task_options": {"clearance": self.clearance},
             "shadows": self.shadows,
             "domain_randomization": {
                 "lighting": self.randomize_lighting,
@@ -167,10 +167,6 @@ class JuicerAssemblyEnvConfig(EnvConfig):
                     "info": {"is_depth_map": False},
                 }
         if self.obs_type != "pixels_agent_pos":
-            parts = get_task_class(self.task).parts
-            features[OBS_ENV_STATE] = {
-                "dtype": "float32",
-                "shape": (7 * len(parts),),
-                "names": [f"{p.name}.{c}" for p in parts for c in ("x", "y", "z", "qw", "qx", "qy", "qz")],
-            }
+            names = get_task_class(self.task).environment_state_names()
+            features[OBS_ENV_STATE] = {"dtype": "float32", "shape": (len(names),), "names": names}
         return features

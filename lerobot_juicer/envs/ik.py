@@ -2,7 +2,7 @@
 
 The one IK of the package: the env's `ee` actions, the scripted experts, teleop and augmentation all
 solve on the arm the simulation runs (the built-in model, or the user's `--env.robot_model` MJCF; get
-one from `JuicerAssemblyEnv.ik` or `JuicerAssemblyEnv.make_ik`). IK runs on a robot-only copy of the
+one from `JuicerEnv.ik` or `JuicerEnv.make_ik`). IK runs on a robot-only copy of the
 arm so that solving never touches the simulation's state; the 5-DoF arms cannot reach every
 orientation, so orientation is weighted below position and the solver settles on the closest
 reachable pose.

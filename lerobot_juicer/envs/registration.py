@@ -5,7 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 
 GYM_NAMESPACE = "juicer"
-ENTRY_POINT = "lerobot_juicer.envs.assembly_env:JuicerAssemblyEnv"
+ENTRY_POINT = "lerobot_juicer.envs.env:JuicerEnv"
 
 
 def gym_id(gym_name: str) -> str:

@@ -17,7 +17,7 @@ from lerobot_juicer.envs.robots import ROBOT_PREFIX, RobotSpec, look_at_quat, ro
 if TYPE_CHECKING:
     import mujoco
 
-    from lerobot_juicer.envs.tasks.base import AssemblyTask
+    from lerobot_juicer.envs.tasks.base import TableSpec, Task
 
 CAMERAS = ("front", "wrist")
 
@@ -45,16 +45,7 @@ class SceneOptions:
         return 1.0 / (self.fps * self.n_substeps)
 
 
-def front_camera_pose(robot: RobotSpec) -> tuple[np.ndarray, np.ndarray]:
-    """A camera facing the robot across the workspace, scaled to the arm's size."""
-    cx, cy = robot.workspace_center
-    scale = robot.reach
-    target = np.array([cx - 0.1 * scale, cy, 0.2 * scale])
-    eye = np.array([cx + 0.8 * scale, cy, 0.6 * scale])
-    return eye, target
-
-
-def build_scene(robot: RobotSpec, task: AssemblyTask, options: SceneOptions) -> mujoco.MjSpec:
+def build_scene(robot: RobotSpec, task: Task, options: SceneOptions) -> mujoco.MjSpec:
     import mujoco
 
     spec = mujoco.MjSpec()
@@ -87,13 +78,17 @@ def build_scene(robot: RobotSpec, task: AssemblyTask, options: SceneOptions) -> 
     table.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
     table.texrepeat = [8, 8]
     size = 1.5 * robot.reach
-    spec.worldbody.add_geom(
-        name="table",
-        type=mujoco.mjtGeom.mjGEOM_PLANE,
-        size=[size, size, 0.05],
-        material="table",
-        friction=[1.0, 0.005, 0.0001],
-    )
+    table_spec = task.table(robot)
+    if table_spec is None:
+        spec.worldbody.add_geom(
+            name="table",
+            type=mujoco.mjtGeom.mjGEOM_PLANE,
+            size=[size, size, 0.05],
+            material="table",
+            friction=[1.0, 0.005, 0.0001],
+        )
+    else:
+        _add_table(spec, table_spec)
     spec.worldbody.add_light(
         name="key",
         pos=[robot.workspace_center[0], -0.5 * size, 1.5 * size],
@@ -101,9 +96,12 @@ def build_scene(robot: RobotSpec, task: AssemblyTask, options: SceneOptions) -> 
         diffuse=[0.7, 0.7, 0.7],
         castshadow=options.shadows,
     )
-    eye, target = front_camera_pose(robot)
+    camera = task.front_camera(robot)
     spec.worldbody.add_camera(
-        name="front", pos=list(eye), quat=list(look_at_quat(eye, target, [0, 0, 1])), fovy=60
+        name="front",
+        pos=list(camera.eye),
+        quat=list(look_at_quat(np.asarray(camera.eye), np.asarray(camera.target), [0, 0, 1])),
+        fovy=camera.fovy,
     )
 
     frame = spec.worldbody.add_frame(name="robot_mount")
@@ -113,3 +111,29 @@ def build_scene(robot: RobotSpec, task: AssemblyTask, options: SceneOptions) -> 
         for geom in spec.geoms:
             geom.castshadow = False
     return spec
+
+
+def _add_table(spec: mujoco.MjSpec, table: TableSpec) -> None:
+    """A finite table (an object, `part/table`, so predicates can name it) over a floor objects can fall to."""
+    import mujoco
+
+    from lerobot_juicer.envs.tasks.base import PART_PREFIX
+
+    hx, hy = table.half_extent
+    body = spec.worldbody.add_body(name=PART_PREFIX + "table", pos=[*table.center, -table.thickness / 2])
+    body.add_geom(
+        name="table",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[hx, hy, table.thickness / 2],
+        material="table",
+        friction=[1.0, 0.005, 0.0001],
+    )
+    floor = spec.add_material(name="floor", rgba=[0.35, 0.37, 0.4, 1])
+    del floor
+    spec.worldbody.add_geom(
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        pos=[0, 0, -table.floor_depth],
+        size=[4 * hx, 4 * hy, 0.05],
+        material="floor",
+    )

@@ -236,7 +236,7 @@ def test_api_renders_a_state_only_dataset_from_its_sim_state(state_only_dataset)
     from PIL import Image
 
     from lerobot_juicer.datagen.dataset.pictures import RENDER_SIZE
-    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+    from lerobot_juicer.envs.env import JuicerEnv
 
     assert LeRobotDataset("test/annotate", root=state_only_dataset).meta.camera_keys == []
     with serving(state_only_dataset) as server:
@@ -248,7 +248,7 @@ def test_api_renders_a_state_only_dataset_from_its_sim_state(state_only_dataset)
     assert image.shape == (RENDER_SIZE, 2 * RENDER_SIZE, 3) and image.std() > 20  # a scene, not a blank
     # The recorded state, as a fresh env of the public config draws it: front | wrist, same frame.
     state = LeRobotDataset("test/annotate", root=state_only_dataset)[12]["sim_state"].numpy()
-    env = JuicerAssemblyEnv(**JuicerAssemblyEnvConfig(task="peg_in_hole", obs_type="state").sim_kwargs())
+    env = JuicerEnv(**JuicerAssemblyEnvConfig(task="peg_in_hole", obs_type="state").sim_kwargs())
     env.reset(seed=0)
     views = env.render_state(state.astype(np.float64), size=(RENDER_SIZE, RENDER_SIZE))
     expected = np.concatenate([views["front"], views["wrist"]], axis=1).astype(np.float64)

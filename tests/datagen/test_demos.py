@@ -10,7 +10,7 @@ from lerobot_juicer.datagen.dataset.env_sidecar import env_from_dataset
 from lerobot_juicer.datagen.demos import DemosConfig, run
 from lerobot_juicer.datagen.experts.primitives.grasp import GRIPPER_OPEN
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
-from lerobot_juicer.envs.tasks.base import at_rest, in_place, touches
+from lerobot_juicer.envs.tasks.assembly import at_rest, in_place, touches
 
 
 def _robot_clearance(env, part: str) -> float:
@@ -18,7 +18,7 @@ def _robot_clearance(env, part: str) -> float:
     fromto = np.zeros(6)
     return min(
         mujoco.mj_geomDistance(env.model, env.data, int(r), int(g), 0.05, fromto)
-        for r in np.flatnonzero(env._robot_geoms)
+        for r in np.flatnonzero(env.robot_geoms)
         for g in env._part_geoms[part]
     )
 
@@ -51,8 +51,8 @@ def test_every_demonstration_ends_released_with_the_part_assembled_and_untouched
         assert last["action"][-1].item() >= open_command - 1e-3, last["action"]
         env.set_state(last["sim_state"].numpy())
         assert in_place(env.model, env.data, assembly)
-        assert not touches(env.model, env.data, assembly.child, env._robot_geoms)
+        assert not touches(env.model, env.data, assembly.child, env.robot_geoms)
         assert at_rest(env.model, env.data, assembly)
-        assert env._info()["is_success"]
+        assert env.info()["is_success"]
         # The hand has backed away (the retreat): the fixed jaw that held the part is well clear of it.
         assert _robot_clearance(env, assembly.child) > 0.005

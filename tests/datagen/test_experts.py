@@ -7,13 +7,13 @@ import pytest
 from lerobot_juicer.datagen.experts.pick_and_insert import EXPERTS, make_expert
 from lerobot_juicer.datagen.recording.episode import PlanningFailed
 from lerobot_juicer.datagen.recording.recorder import record_episode
-from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+from lerobot_juicer.envs.env import JuicerEnv
 from lerobot_juicer.envs.robot_catalog import ROBOTS
 from lerobot_juicer.transforms import pose_distance
 
 
 def _run(task: str, robot: str, seed: int, **kw):
-    env = JuicerAssemblyEnv(task=task, robot=robot, obs_type="state")
+    env = JuicerEnv(task=task, robot=robot, obs_type="state")
     expert = make_expert(task, **kw)
     return (
         env,
@@ -55,7 +55,7 @@ def _planned_grasp(env, expert, seed: int) -> np.ndarray:
 
 def test_canonical_grasp_is_the_same_across_episodes_and_random_grasps_are_not():
     """Demonstrations to learn from take one grasp (a person's habit); exploration may take any."""
-    env = JuicerAssemblyEnv(task="peg_in_hole", robot="so100", obs_type="state")
+    env = JuicerEnv(task="peg_in_hole", robot="so100", obs_type="state")
     spread = {}
     for choice in ("canonical", "random"):
         expert = make_expert("peg_in_hole", grasp_choice=choice)
@@ -83,7 +83,7 @@ def test_insertion_stops_to_re_aim_at_each_height_and_still_succeeds():
             calls.append(tuple(round(h, 4) for h in heights))
             return super()._descend(heights)
 
-    env = JuicerAssemblyEnv(task="peg_in_hole", robot="so100", obs_type="state")
+    env = JuicerEnv(task="peg_in_hole", robot="so100", obs_type="state")
     expert = Recorded(replace(TASK_CONFIGS["peg_in_hole"], reaim_heights=(0.02, 0.01)))
     episode = record_episode(env, expert, seed=0, max_steps=int(env.task_impl.episode_seconds * 30))
     assert episode.success, episode.metadata
@@ -112,7 +112,7 @@ def test_the_expert_plans_with_the_arm_the_env_simulates(tmp_path):
     from lerobot_juicer.transforms import make_pose
 
     robot = ROBOTS["so100"]
-    env = JuicerAssemblyEnv(
+    env = JuicerEnv(
         task="peg_in_hole",
         robot="so100",
         obs_type="state",
@@ -153,7 +153,7 @@ CELLS = [(robot, task) for task in EXPERTS for robot in ROBOTS]
 @pytest.mark.slow
 @pytest.mark.parametrize(("robot", "task"), CELLS)
 def test_expert_success_rate_per_robot_and_task(robot, task):
-    env = JuicerAssemblyEnv(task=task, robot=robot, obs_type="state")
+    env = JuicerEnv(task=task, robot=robot, obs_type="state")
     expert = make_expert(task)
     wins = []
     for seed in range(5):

@@ -35,15 +35,15 @@ from lerobot_juicer.datagen.experts.primitives.planner import (
     time_parametrize,
 )
 from lerobot_juicer.datagen.recording.episode import PlanningFailed
-from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
-from lerobot_juicer.envs.tasks.base import Assembly, Symmetry, rotation_cosine
+from lerobot_juicer.envs.env import JuicerEnv
+from lerobot_juicer.envs.tasks.assembly import Assembly, Symmetry, rotation_cosine
 from lerobot_juicer.envs.tasks.peg_in_hole import PEG_HALF
 from lerobot_juicer.transforms import make_pose, pose_from_quat, rotation_about
 
 
 @pytest.fixture(scope="module")
 def peg_env():
-    env = JuicerAssemblyEnv(task="peg_in_hole", robot="so100", obs_type="state")
+    env = JuicerEnv(task="peg_in_hole", robot="so100", obs_type="state")
     env.reset(seed=0)
     return env
 
@@ -185,7 +185,7 @@ def test_collision_checker_carries_the_held_part_and_ignores_the_grip(peg_env, c
 def test_part_mesh_matches_the_geoms(peg_env):
     mesh = part_mesh(peg_env.model, "peg")
     assert np.allclose(mesh.bounds, [np.negative(PEG_HALF), PEG_HALF])
-    leg_env = JuicerAssemblyEnv(task="one_leg", robot="so100", obs_type="state")
+    leg_env = JuicerEnv(task="one_leg", robot="so100", obs_type="state")
     leg = part_mesh(leg_env.model, "leg")
     assert leg.is_watertight and np.isclose(leg.bounds[1, 2], 0.035)
 
@@ -204,7 +204,7 @@ def test_grasp_sampling_is_deterministic_under_a_seed_and_differs_across_seeds(p
 
 def test_round_part_grasps_spun_about_the_axis_land_in_a_5dof_arms_plane():
     """Turning a grasp of a lying leg about the leg's own axis keeps it a grasp and can meet the arm's plane."""
-    env = JuicerAssemblyEnv(task="one_leg", robot="so100", obs_type="state")
+    env = JuicerEnv(task="one_leg", robot="so100", obs_type="state")
     env.reset(seed=0)
     world_from_leg = pose_from_quat(*env.part_poses()["leg"])
     caster = RayCaster(part_mesh(env.model, "leg"))

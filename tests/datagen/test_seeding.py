@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from lerobot_juicer.datagen.dataset.config import SEED_STRIDE
-from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+from lerobot_juicer.envs.env import JuicerEnv
 from lerobot_juicer.seeding import purpose_rng
 
 DR = {"lighting": True, "colors": True, "camera_jitter": 0.01}
@@ -39,8 +39,8 @@ def _layout_in(env, state):
 
 
 def test_domain_randomization_leaves_the_layout_of_a_seed_unchanged_and_repeats_under_it():
-    plain = JuicerAssemblyEnv(task="peg_in_hole", obs_type="state")
-    randomized = JuicerAssemblyEnv(task="peg_in_hole", obs_type="state", domain_randomization=DR)
+    plain = JuicerEnv(task="peg_in_hole", obs_type="state")
+    randomized = JuicerEnv(task="peg_in_hole", obs_type="state", domain_randomization=DR)
     for seed in (0, 1, 2):
         np.testing.assert_array_equal(_layout(plain, seed), _layout(randomized, seed))
     # Unseeded resets continue both streams, still apart: the next layouts match as well.
@@ -115,7 +115,7 @@ def test_same_seed_same_episodes_in_index_order_with_one_or_two_workers_and_afte
     reference = _episodes(tmp_path / "one")
     assert len(reference) == EPISODES
     # Episode i is index i's: it starts from the layout of seed 11 + i, or of one of its retries.
-    env = JuicerAssemblyEnv(task="peg_in_hole", robot="so100", obs_type="state")
+    env = JuicerEnv(task="peg_in_hole", robot="so100", obs_type="state")
     for i, episode in enumerate(reference):
         starts = [_layout(env, 11 + i + k * SEED_STRIDE) for k in range(3)]  # max_attempts = 3
         assert any(np.allclose(_layout_in(env, episode["sim_state"][0]), s, atol=1e-6) for s in starts), i

@@ -19,7 +19,7 @@ from lerobot_juicer.datagen.teleop import (
     describe_keymap,
     make_teleop_expert,
 )
-from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+from lerobot_juicer.envs.env import JuicerEnv
 from lerobot_juicer.transforms import rot6d_to_matrix
 
 SEED = 3
@@ -27,7 +27,7 @@ SEED = 3
 
 @pytest.fixture(scope="module")
 def env():
-    env = JuicerAssemblyEnv(task="peg_in_hole", robot="so100", obs_type="state")
+    env = JuicerEnv(task="peg_in_hole", robot="so100", obs_type="state")
     yield env
     env.close()
 
@@ -201,7 +201,7 @@ def test_leader_rate_limit_and_undo_keys(env):
 
 
 def test_a_lerobot_leader_in_other_units_is_refused(tmp_path):
-    koch_env = JuicerAssemblyEnv(robot="koch", obs_type="state")
+    koch_env = JuicerEnv(robot="koch", obs_type="state")
     expert = make_teleop_expert("so100_leader", port="/dev/null", keys=None, calibration_dir=tmp_path)
     assert type(expert.device.teleop).__name__ == "SOLeader"  # LeRobot's own class, not connected
     koch_env.reset(seed=0)

@@ -26,7 +26,7 @@ from lerobot_juicer.datagen.teleop import (
 )
 from lerobot_juicer.datagen.teleop.live import Pacer, TeleopSession
 from lerobot_juicer.datagen.teleop.view import View, make_view, resolve_view
-from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+from lerobot_juicer.envs.env import JuicerEnv
 from tests.browser import INSTALL_HINT, BrowserPage, chromium
 
 SEED = 3
@@ -66,7 +66,7 @@ def port_is_free(port: int) -> bool:
 
 
 def test_a_paced_episode_takes_its_frames_in_wall_clock_time():
-    env = JuicerAssemblyEnv(task="peg_in_hole", robot="so100", obs_type="state", fps=FPS)
+    env = JuicerEnv(task="peg_in_hole", robot="so100", obs_type="state", fps=FPS)
     n_keys = 45
     clock = ClockView()
     with TeleopSession(make_teleop_expert("scripted", steps=["w"] * n_keys), view="none") as session:
@@ -89,7 +89,7 @@ def test_the_live_session_records_what_the_plain_recorder_does():
     from lerobot_juicer.datagen.recording.producers import ExpertProducer
 
     steps = ["w"] * 15 + ["space"] + ["e"] * 9 + ["u"] + ["a"] * 10 + ["enter"]
-    env = JuicerAssemblyEnv(task="peg_in_hole", robot="so100", obs_type="state", fps=FPS)
+    env = JuicerEnv(task="peg_in_hole", robot="so100", obs_type="state", fps=FPS)
     plain_expert = make_teleop_expert("scripted", steps=steps)
     plain = ExpertProducer(lambda env: plain_expert)(env, seed=SEED)
     with TeleopSession(make_teleop_expert("scripted", steps=steps), view="none", realtime=False) as session:
@@ -167,7 +167,7 @@ def record_in_thread(session, obs_type="state"):
     result = {}
 
     def run():
-        env = JuicerAssemblyEnv(
+        env = JuicerEnv(
             task="peg_in_hole", robot="so100", obs_type=obs_type, image_size=(SIZE, SIZE), fps=FPS
         )
         try:
@@ -291,7 +291,7 @@ from PIL import ImageGrab
 from lerobot_juicer.datagen.teleop import make_teleop_expert
 from lerobot_juicer.datagen.teleop.live import TeleopSession
 from lerobot_juicer.datagen.teleop.view import View
-from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+from lerobot_juicer.envs.env import JuicerEnv
 
 def screen():
     time.sleep(1.0)  # the viewer draws in a thread of its own
@@ -304,7 +304,7 @@ class Grab(View):
         if self.first is None:
             self.first = screen()
 
-env = JuicerAssemblyEnv(task="peg_in_hole", robot="so100", obs_type="state")
+env = JuicerEnv(task="peg_in_hole", robot="so100", obs_type="state")
 session = TeleopSession(make_teleop_expert("scripted", steps=["w"] * 20 + ["e"] * 20), view="auto")
 with session:
     (viewer,) = session.views

@@ -58,9 +58,9 @@ def test_two_episodes_load_in_stock_lerobot_and_sim_state_rerenders_the_frame(tm
     assert frame["task"] == "pick up the square peg and insert it into the hole"
     assert frame["source"] == "scripted"
 
-    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+    from lerobot_juicer.envs.env import JuicerEnv
 
-    env = JuicerAssemblyEnv(**kwargs)
+    env = JuicerEnv(**kwargs)
     env.reset(seed=0)
     image = env.render_state(frame["sim_state"].numpy().astype(np.float64))["front"]
     stored = (frame["observation.images.front"].permute(1, 2, 0).numpy() * 255).round()
@@ -129,9 +129,9 @@ def test_sim_state_resets_exactly(tmp_path):
     gen, env_cfg, kwargs = _setup(tmp_path, num_episodes=1)
     _generate(gen, env_cfg, kwargs)
     ds = LeRobotDataset("test/demos", root=tmp_path / "ds")
-    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+    from lerobot_juicer.envs.env import JuicerEnv
 
-    env = JuicerAssemblyEnv(**{**kwargs, "obs_type": "state"})
+    env = JuicerEnv(**{**kwargs, "obs_type": "state"})
     env.reset(seed=5)
     state = ds[4]["sim_state"].numpy()
     env.set_state(state)

@@ -7,7 +7,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import lerobot_juicer.envs  # noqa: F401  (registers the gym ids)
-from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+from lerobot_juicer.envs.env import JuicerEnv
 from lerobot_juicer.envs.registration import register_gym_envs
 from lerobot_juicer.envs.robot_catalog import ROBOTS
 from lerobot_juicer.envs.tasks import TASKS
@@ -18,7 +18,7 @@ SMALL = (64, 64)
 
 def make(task="peg_in_hole", robot="so100", **kw):
     kw.setdefault("image_size", SMALL)
-    return JuicerAssemblyEnv(task=task, robot=robot, **kw)
+    return JuicerEnv(task=task, robot=robot, **kw)
 
 
 @pytest.mark.parametrize("env_id", register_gym_envs())
@@ -127,7 +127,7 @@ def _put_at_assembled_pose(env, assembly, offset=(0, 0, 0), rot_about_x_deg=0.0)
     env.data.qpos[adr : adr + 3] = parent_pos + rel
     env.data.qpos[adr + 3 : adr + 7] = tilted
     mujoco.mj_forward(env.model, env.data)
-    return env._info()
+    return env.info()
 
 
 @pytest.mark.parametrize("task", list(TASKS))
@@ -159,7 +159,7 @@ def _close_jaws_on_the_peg(env) -> None:
 
 
 def test_a_part_in_place_counts_only_once_released_and_at_rest():
-    from lerobot_juicer.envs.tasks.base import at_rest, in_place, touches
+    from lerobot_juicer.envs.tasks.assembly import at_rest, in_place, touches
 
     env = make(obs_type="state")
     env.reset(seed=0)
@@ -169,24 +169,24 @@ def test_a_part_in_place_counts_only_once_released_and_at_rest():
 
     _close_jaws_on_the_peg(env)
     assert in_place(env.model, env.data, assembly) and at_rest(env.model, env.data, assembly)
-    assert touches(env.model, env.data, "peg", env._robot_geoms)
-    info = env._info()
+    assert touches(env.model, env.data, "peg", env.robot_geoms)
+    info = env.info()
     assert not info["is_success"] and info["parts_assembled"] == 0  # in place but held
 
     env.data.qpos[env._qadr] = home  # let go: the hand back home
     mujoco.mj_forward(env.model, env.data)
-    assert not touches(env.model, env.data, "peg", env._robot_geoms)
-    assert env._info()["is_success"]
+    assert not touches(env.model, env.data, "peg", env.robot_geoms)
+    assert env.info()["is_success"]
 
     dof = env.model.joint(PART_PREFIX + "peg").dofadr[0]
     for k, speed in [(0, 0.05), (2, 0.05), (3, 0.5), (5, 0.5)]:  # sliding along x or z, spinning
         env.data.qvel[dof + k] = speed
         mujoco.mj_forward(env.model, env.data)
-        assert not env._info()["is_success"], (k, speed)
+        assert not env.info()["is_success"], (k, speed)
         env.data.qvel[dof + k] = 0.0
     env.data.qvel[dof : dof + 6] = [0.002, 0, 0, 0, 0, 0.02]  # the jitter of a settled part
     mujoco.mj_forward(env.model, env.data)
-    assert env._info()["is_success"]
+    assert env.info()["is_success"]
 
 
 def test_assembled_peg_stays_assembled_under_physics():

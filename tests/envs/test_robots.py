@@ -74,13 +74,13 @@ def test_unknown_robot_lists_choices():
 
 
 def test_a_user_mjcf_replaces_the_built_in_arm(tmp_path):
-    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+    from lerobot_juicer.envs.env import JuicerEnv
 
     robot = get_robot("so100")
     xml = tmp_path / "so100.xml"
     xml.write_text(build_robot_spec(robot).to_xml())
-    builtin = JuicerAssemblyEnv(robot="so100", obs_type="state")
-    loaded = JuicerAssemblyEnv(robot="so100", obs_type="state", robot_model=str(xml))
+    builtin = JuicerEnv(robot="so100", obs_type="state")
+    loaded = JuicerEnv(robot="so100", obs_type="state", robot_model=str(xml))
     a, b = builtin.reset(seed=0)[0], loaded.reset(seed=0)[0]
     for _ in range(10):
         a, b = builtin.step(a["agent_pos"] + 1.0)[0], loaded.step(b["agent_pos"] + 1.0)[0]

@@ -112,7 +112,7 @@ def propose_episode_bottlenecks(
     env, states: np.ndarray, gripper: np.ndarray, cfg: AutoAnnotationConfig
 ) -> list[int]:
     """Bottleneck frames of one episode from its stored simulation states and gripper commands."""
-    from lerobot_juicer.envs.tasks.base import relative_pose
+    from lerobot_juicer.envs.tasks.assembly import relative_pose
 
     marks: list[int] = []
     closing = np.concatenate([[False], np.diff(gripper) < -cfg.close_drop])

@@ -48,6 +48,6 @@ def copy_env_config(src_root: Path, dst_root: Path) -> None:
 
 def env_from_dataset(root: Path, **overrides):
     """The simulation a dataset was recorded in (for resets to its `sim_state`)."""
-    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+    from lerobot_juicer.envs.env import JuicerEnv
 
-    return JuicerAssemblyEnv(**{**read_env_config(root), **overrides})
+    return JuicerEnv(**{**read_env_config(root), **overrides})

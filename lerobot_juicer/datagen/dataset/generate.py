@@ -54,13 +54,13 @@ class _WorkerJob:
 
 def _run_worker(job: _WorkerJob, events) -> None:
     """Generate the job's episodes; report each one through the `events` queue."""
-    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+    from lerobot_juicer.envs.env import JuicerEnv
 
     work = WorkDir(job.work_root)
     writer = PartWriter(job.spec, work, events)  # first: its start-up overlaps the env's and episode 1's
     env = None
     try:
-        env = JuicerAssemblyEnv(**job.env_kwargs)
+        env = JuicerEnv(**job.env_kwargs)
         _generate_episodes(job, env, work, writer, events)
         writer.close()
     finally:
@@ -245,9 +245,9 @@ def _dataset_spec(
 ) -> DatasetSpec:
     """The schema every part is written with: the generator's features plus the provenance columns."""
     if state_size is None:
-        from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+        from lerobot_juicer.envs.env import JuicerEnv
 
-        state_size = JuicerAssemblyEnv(**{**env_kwargs, "obs_type": "state"}).state_size
+        state_size = JuicerEnv(**{**env_kwargs, "obs_type": "state"}).state_size
     return DatasetSpec(
         gen.dataset.repo_id,
         fps,

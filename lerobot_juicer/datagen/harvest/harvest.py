@@ -186,7 +186,7 @@ class HarvestProducer:
 
         def capture(vector_env) -> None:
             states.append(list(vector_env.call("get_state")))
-            infos.append([u._info() for u in (e.unwrapped for e in vector_env.envs)])
+            infos.append([u.info() for u in (e.unwrapped for e in vector_env.envs)])
 
         seeds = [seed + k for k in range(self.batch_size)]
         if self.spill_dir is not None:

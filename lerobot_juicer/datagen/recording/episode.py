@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 if TYPE_CHECKING:
-    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+    from lerobot_juicer.envs.env import JuicerEnv
 
 
 class Source(StrEnum):
@@ -58,7 +58,7 @@ class Expert(Protocol):
     no plan; the runner then retries with a new seed up to a limit and counts the failure.
     """
 
-    def reset(self, env: JuicerAssemblyEnv, rng: np.random.Generator) -> None: ...
+    def reset(self, env: JuicerEnv, rng: np.random.Generator) -> None: ...
 
     def act(self, observation: dict[str, Any]) -> np.ndarray | None: ...
 

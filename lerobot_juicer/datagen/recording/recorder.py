@@ -9,11 +9,11 @@ import numpy as np
 from lerobot_juicer.datagen.recording.episode import Episode, Expert, Frame, Source, Undo
 
 if TYPE_CHECKING:
-    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+    from lerobot_juicer.envs.env import JuicerEnv
 
 
 def record_episode(
-    env: JuicerAssemblyEnv,
+    env: JuicerEnv,
     expert: Expert,
     seed: int,
     source: Source = Source.SCRIPTED,
@@ -68,14 +68,14 @@ def record_episode(
 
 
 def _settle(
-    env: JuicerAssemblyEnv, obs: dict, action: np.ndarray, frames: list[Frame], steps: int
+    env: JuicerEnv, obs: dict, action: np.ndarray, frames: list[Frame], steps: int
 ) -> tuple[dict, dict]:
     """Hold `action` for up to `steps` frames, stopping after the first one recorded in a successful state.
 
     Returns the last observation and the info that decides the episode: that successful state's, else the
     last step's.
     """
-    info = env._info()
+    info = env.info()
     for _ in range(steps):
         before = info
         frames.append(Frame(obs, action, env.get_state(), env.task_description))

@@ -25,7 +25,7 @@ from lerobot_juicer.datagen.teleop.devices import joint_target
 from lerobot_juicer.transforms import rot6d_to_matrix, rotation_angle, rotation_from_vector
 
 if TYPE_CHECKING:
-    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+    from lerobot_juicer.envs.env import JuicerEnv
 
 
 @dataclass(frozen=True)
@@ -79,11 +79,11 @@ class TeleopExpert:
         self.device = device
         self.settings = settings or TeleopSettings()
         self.discarded = False
-        self._env: JuicerAssemblyEnv | None = None
+        self._env: JuicerEnv | None = None
         self._target: _Target | None = None
         self._history: list[_Target] = []  # the target before each emitted action
 
-    def reset(self, env: JuicerAssemblyEnv, rng: np.random.Generator) -> None:
+    def reset(self, env: JuicerEnv, rng: np.random.Generator) -> None:
         if env.action_mode != "joint":
             raise ValueError(
                 f"TeleopExpert returns joint targets; make the env with action_space='joint' "

@@ -12,13 +12,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from lerobot_juicer.envs.tasks.assembly import Assembly, AssemblyTask, Symmetry
 from lerobot_juicer.envs.tasks.base import (
     RANDOMNESS_SCALE,
-    Assembly,
-    AssemblyTask,
     PartInfo,
     Randomness,
-    Symmetry,
     register_task,
     scatter,
     yaw_quat,

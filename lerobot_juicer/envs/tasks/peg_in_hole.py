@@ -6,16 +6,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lerobot_juicer.envs.tasks.base import (
-    Assembly,
-    AssemblyTask,
-    PartInfo,
-    Randomness,
-    Symmetry,
-    register_task,
-    scatter,
-    yaw_quat,
-)
+from lerobot_juicer.envs.tasks.assembly import Assembly, AssemblyTask, Symmetry
+from lerobot_juicer.envs.tasks.base import PartInfo, Randomness, register_task, scatter, yaw_quat
 from lerobot_juicer.envs.tasks.geometry import add_box, add_part_body, add_square_socket
 
 if TYPE_CHECKING:

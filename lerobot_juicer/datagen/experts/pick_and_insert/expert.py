@@ -28,7 +28,7 @@ from lerobot_juicer.datagen.experts.primitives.grasp import FeasibleGrasp, feasi
 from lerobot_juicer.datagen.recording.episode import PlanningFailed
 
 if TYPE_CHECKING:
-    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+    from lerobot_juicer.envs.env import JuicerEnv
 
 
 class PickAndInsertExpert:
@@ -49,7 +49,7 @@ class PickAndInsertExpert:
         return self.ws.ik
 
     # ------------------------------------------------------------ Expert protocol
-    def reset(self, env: JuicerAssemblyEnv, rng: np.random.Generator) -> None:
+    def reset(self, env: JuicerEnv, rng: np.random.Generator) -> None:
         start = time.perf_counter()
         key = (id(env.model), env.robot.name)
         if self._tools is None or self._tools[0] != key:

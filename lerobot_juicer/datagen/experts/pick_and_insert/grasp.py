@@ -24,7 +24,7 @@ from lerobot_juicer.datagen.experts.primitives.motions import (
 )
 from lerobot_juicer.datagen.experts.primitives.planner import first_invalid
 from lerobot_juicer.datagen.recording.episode import PlanningFailed
-from lerobot_juicer.envs.tasks.base import Symmetry
+from lerobot_juicer.envs.tasks.assembly import Symmetry
 
 
 def grasp_groups(ws: Workspace) -> list[tuple[list, int]]:

@@ -30,8 +30,8 @@ from lerobot_juicer.envs.ik import EndEffectorIK, IKConfig
 from lerobot_juicer.transforms import invert, make_pose, pose_distance, pose_from_quat
 
 if TYPE_CHECKING:
-    from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
-    from lerobot_juicer.envs.tasks.base import Assembly
+    from lerobot_juicer.envs.env import JuicerEnv
+    from lerobot_juicer.envs.tasks.assembly import Assembly
 
 
 @dataclass(frozen=True)
@@ -99,7 +99,7 @@ class Tools:
     caster: RayCaster
 
     @classmethod
-    def for_env(cls, env: JuicerAssemblyEnv, config: ExpertConfig) -> Tools:
+    def for_env(cls, env: JuicerEnv, config: ExpertConfig) -> Tools:
         assembly = env.task_impl.assemblies[config.assembly]
         return cls(
             ik=env.make_ik(config.ik),
@@ -111,7 +111,7 @@ class Tools:
 class Workspace:
     """One episode's planning context: the env in its current state, the tools, the seeded random stream."""
 
-    def __init__(self, env: JuicerAssemblyEnv, config: ExpertConfig, tools: Tools, rng: np.random.Generator):
+    def __init__(self, env: JuicerEnv, config: ExpertConfig, tools: Tools, rng: np.random.Generator):
         self.env, self.config, self.rng = env, config, rng  # grasp sampling
         # Planner seeds and noise each draw from a child stream of their own: noise on or off leaves the
         # grasps and the plans of a seed as they were.

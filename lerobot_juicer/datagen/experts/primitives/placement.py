@@ -16,7 +16,7 @@ import numpy as np
 from lerobot_juicer.datagen.experts.primitives.collision import CollisionChecker, CollisionQuery, HeldPart
 from lerobot_juicer.datagen.experts.primitives.motions import project_reachable
 from lerobot_juicer.envs.ik import EndEffectorIK
-from lerobot_juicer.envs.tasks.base import Assembly, Symmetry
+from lerobot_juicer.envs.tasks.assembly import Assembly, Symmetry
 from lerobot_juicer.transforms import make_pose, pose_distance, pose_from_quat, rotation_about
 
 

@@ -1,11 +1,14 @@
-"""`JuicerAssemblyEnv`: a gymnasium env that speaks LeRobot's env contract and real-robot units.
+"""`JuicerEnv`: the one gymnasium env of both worlds, speaking LeRobot's env contract and real-robot units.
 
+The env owns the robot, the scene, the cameras, exact state, rendering and domain randomization; the
+task (`envs/tasks/`: assembly tasks and the tabletop domains) lists its objects and judges the state.
 Observation `pixels: {front, wrist}` (uint8 HWC), `agent_pos` (joint positions in the follower's units),
-optionally `environment_state` (part poses). Every step reports `info["is_success"]`: every part in
-place, let go (no robot geom touches it) and at rest (`AssemblyTask.assembled`), so an episode that
-terminates on success has released its part. The full simulation state is a flat array (`get_state` /
-`set_state`) so that augmentation, teleop undo and verify-and-retry can return to any recorded moment
-and replay it bit for bit.
+optionally `environment_state` (object poses and joints). Every step reports `info["is_success"]` and
+a reward in [0, 1] from the task's `evaluate` (assembly: every part in place, let go and at rest, so an
+episode that terminates on success has released its part). The full simulation state is a flat array
+(`get_state` / `set_state`, task variables included) so that augmentation, teleop undo and
+verify-and-retry can return to any recorded moment and replay it bit for bit. `state()` is the
+ScalingUp-style snapshot (objects, links, joints, contacts) that success checks and LLMs read.
 """
 
 from __future__ import annotations
@@ -23,19 +26,20 @@ from lerobot_juicer.envs.robot_catalog import get_robot
 from lerobot_juicer.envs.robots import ROBOT_PREFIX, RobotSpec
 from lerobot_juicer.envs.scene import CAMERAS, SceneOptions, build_scene
 from lerobot_juicer.envs.tasks import Randomness, get_task_class
-from lerobot_juicer.envs.tasks.base import PART_PREFIX, body_pose
+from lerobot_juicer.envs.tasks.base import PART_PREFIX, Evaluation, body_pose
 from lerobot_juicer.seeding import DOMAIN_RANDOMIZATION, purpose_rng
 
 if TYPE_CHECKING:
     from lerobot_juicer.envs.ik import EndEffectorIK, IKConfig
+    from lerobot_juicer.envs.state_api import EnvState
 
 logger = logging.getLogger(__name__)
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
-# The part to pick starts this far from every other part (a finger fits beside it); a scatter that
-# puts it closer is drawn again, up to LAYOUT_DRAWS times. A part spawned inside another is thrown off.
-PICK_ROOM = 0.008
+# A layout the task finds unusable (`Task.layout_ok`) is drawn again, up to LAYOUT_DRAWS times.
 LAYOUT_DRAWS = 50
+# The gripper counts as closed (grasping) when its command is within this share of its range from shut.
+GRIPPER_CLOSED_SHARE = 0.1
 
 
 class ActionSpace(StrEnum):
@@ -65,7 +69,7 @@ def _choice(enum: type[StrEnum], value: str, what: str) -> StrEnum:
         ) from None
 
 
-class JuicerAssemblyEnv(gym.Env):
+class JuicerEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(
@@ -78,7 +82,7 @@ class JuicerAssemblyEnv(gym.Env):
         visualization_size: tuple[int, int] = (224, 224),
         fps: int = 30,
         randomness: str = "low",
-        clearance: float = 0.0015,
+        task_options: dict | None = None,
         shadows: bool = False,
         reflections: bool = False,
         domain_randomization: DomainRandomization | dict | None = None,
@@ -87,7 +91,7 @@ class JuicerAssemblyEnv(gym.Env):
         robot_model: str | None = None,
     ):
         self.robot: RobotSpec = get_robot(robot)
-        self.task_impl = get_task_class(task)(clearance=clearance)
+        self.task_impl = get_task_class(task)(**(task_options or {}))
         self.action_mode = _choice(ActionSpace, action_space, "action space")
         self.obs_type = _choice(ObsType, obs_type, "obs_type")
         self.randomness = _choice(Randomness, randomness, "randomness level")
@@ -123,15 +127,14 @@ class JuicerAssemblyEnv(gym.Env):
         }
         # One renderer per image size, created on first use in the process that renders.
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
-        self._part_geoms = {  # part name -> its geoms, for the layout's clearance check
-            p.name: np.flatnonzero(self.model.geom_bodyid == self.model.body(PART_PREFIX + p.name).id)
-            for p in self.task_impl.parts
-        }
+        body_names = [self.model.body(int(b)).name for b in self.model.geom_bodyid]
         # Every geom of the arm and its gripper: a part they touch is held (or pushed), not assembled.
-        self._robot_geoms = np.array(
-            [self.model.body(int(b)).name.startswith(ROBOT_PREFIX) for b in self.model.geom_bodyid],
-            dtype=bool,
+        self.robot_geoms = np.array([n.startswith(ROBOT_PREFIX) for n in body_names], dtype=bool)
+        # The jaws / fingers: what grasps (the state API's grasped objects).
+        self.gripper_geoms = np.array(
+            [n.startswith(ROBOT_PREFIX) and n.endswith(("_jaw", "_finger")) for n in body_names], dtype=bool
         )
+        self._tcp_site = self.model.site(ROBOT_PREFIX + "tcp").id
         self._ik = None
         self._warned_bad_action = False
         self._failure: str | None = None
@@ -153,9 +156,8 @@ class JuicerAssemblyEnv(gym.Env):
             h, w = self.options.image_size
             obs["pixels"] = gym.spaces.Dict({c: gym.spaces.Box(0, 255, (h, w, 3), np.uint8) for c in CAMERAS})
         if self.obs_type is not ObsType.PIXELS_AGENT_POS:
-            obs["environment_state"] = gym.spaces.Box(
-                -np.inf, np.inf, (7 * len(self.task_impl.parts),), np.float64
-            )
+            n_env = len(self.task_impl.environment_state_names())
+            obs["environment_state"] = gym.spaces.Box(-np.inf, np.inf, (n_env,), np.float64)
         self.observation_space = gym.spaces.Dict(obs)
 
     # ------------------------------------------------------------------ gym API
@@ -176,44 +178,41 @@ class JuicerAssemblyEnv(gym.Env):
         self.data.ctrl[self._act] = home
         self._mirror_gripper()
         self._draw_layout()
-        return self._observation(), self._info()
+        return self._observation(), self._info(self._evaluate())
 
     def _draw_layout(self) -> None:
+        start = self.get_state()
         for _ in range(LAYOUT_DRAWS):
+            self.set_state(start)
             for part, (pos, quat) in self.task_impl.initial_poses(
                 self.robot, self.np_random, self.randomness
             ).items():
                 self._place(part, pos, quat)
             mujoco.mj_forward(self.model, self.data)
-            if self._pick_room() > PICK_ROOM:
+            self._settle()
+            if self.task_impl.layout_ok(self):
                 return
-        logger.warning(
-            "%s: no layout with %.0f mm around the part to pick in %d draws",
-            self.task,
-            1e3 * PICK_ROOM,
-            LAYOUT_DRAWS,
-        )
+        logger.warning("%s: no usable layout in %d draws; using the last one", self.task, LAYOUT_DRAWS)
 
-    def _pick_room(self) -> float:
-        """Smallest gap between a part some assembly picks up and any other part."""
-        geoms = self._part_geoms
-        fromto = np.zeros(6)
-        gaps = [
-            mujoco.mj_geomDistance(self.model, self.data, int(i), int(j), 2 * PICK_ROOM, fromto)
-            for child in {a.child for a in self.task_impl.assemblies}
-            for other in set(geoms) - {child}
-            for i in geoms[child]
-            for j in geoms[other]
-        ]
-        return min(gaps, default=np.inf)
+    def _settle(self) -> None:
+        """Let dropped objects come to rest with the arm holding home; the episode clock starts after."""
+        seconds = self.task_impl.settle_seconds
+        if seconds <= 0:
+            return
+        self._simulate(int(round(seconds / self.model.opt.timestep)))
+        self.data.time = 0.0
+        self._failure = None
 
     def step(self, action: np.ndarray):
         ctrl = self._action_to_ctrl(np.asarray(action, dtype=np.float64))
         self.data.ctrl[self._act] = ctrl
         self._simulate(self.options.n_substeps)
-        info = self._info()
+        if self._failure is None:
+            self._failure = self.task_impl.failure(self)
+        evaluation = self._evaluate()
+        info = self._info(evaluation)
         terminated = bool(info["is_success"] and self.terminate_on_success) or self._failure is not None
-        return self._observation(), float(info["is_success"]), terminated, False, info
+        return self._observation(), evaluation.reward, terminated, False, info
 
     def render(self) -> np.ndarray:
         return self.render_camera("front", self.visualization_size)
@@ -282,7 +281,6 @@ class JuicerAssemblyEnv(gym.Env):
 
     def scene_description(self) -> dict[str, Any]:
         """The scene as a tree (objects → parts → joints, with activation states) for language tools."""
-        assembled = self.task_impl.assembled(self.model, self.data, self._robot_geoms)
         parts = []
         for p in self.task_impl.parts:
             pos, quat = body_pose(self.model, self.data, p.name)
@@ -306,11 +304,34 @@ class JuicerAssemblyEnv(gym.Env):
                 ),
             },
             "objects": parts,
-            "assemblies": [
-                {"child": a.child, "parent": a.parent, "assembled": ok}
-                for a, ok in zip(self.task_impl.assemblies, assembled, strict=True)
-            ],
+            **self.task_impl.describe(self),
         }
+
+    def state(self) -> EnvState:
+        """The state API's snapshot of this moment: objects → links → joints, contacts, boxes, grasps."""
+        from lerobot_juicer.envs.state_api import snapshot
+
+        gripper = self.robot.to_real(self.data.ctrl[self._act])[-1]
+        low, high = self.robot.real_ranges[-1]
+        return snapshot(
+            self.model,
+            self.data,
+            gripper_geoms=self.gripper_geoms,
+            robot_geoms=self.robot_geoms,
+            ee_site=self._tcp_site,
+            gripper_closed=bool(gripper <= low + GRIPPER_CLOSED_SHARE * (high - low)),
+        )
+
+    def scene_tree(self, **style) -> str:
+        """The scene as ScalingUp's indented text tree (objects, their parts), e.g. for an LLM prompt."""
+        from lerobot_juicer.envs.state_api import scene_tree
+
+        return scene_tree(self.state(), **style)
+
+    @property
+    def failure(self) -> str | None:
+        """Why the episode ended early (unstable simulation, an object on the floor), or None."""
+        return self._failure
 
     def _place(self, part: str, pos: np.ndarray, quat: np.ndarray) -> None:
         body = self.model.body(PART_PREFIX + part)
@@ -403,8 +424,11 @@ class JuicerAssemblyEnv(gym.Env):
         counts a warning, so the counters are what tells us.
         """
         before = self._instability_count()
+        dynamics = self.task_impl.has_dynamics
         for _ in range(n_steps):
             mujoco.mj_step(self.model, self.data)
+            if dynamics:
+                self.task_impl.after_substep(self)
             if self._instability_count() != before or not np.isfinite(self.data.qacc).all():
                 self._failure = (
                     f"simulation unstable at t={self.data.time:.3f}s (bad positions/velocities/accelerations)"
@@ -423,21 +447,22 @@ class JuicerAssemblyEnv(gym.Env):
         if self.obs_type is not ObsType.STATE:
             obs["pixels"] = {c: self.render_camera(c) for c in CAMERAS}
         if self.obs_type is not ObsType.PIXELS_AGENT_POS:
-            obs["environment_state"] = np.concatenate([np.concatenate(p) for p in self.part_poses().values()])
+            obs["environment_state"] = self.task_impl.environment_state(self.model, self.data)
         return obs
 
-    def _info(self) -> dict[str, Any]:
-        assembled = (
-            self.task_impl.assembled(self.model, self.data, self._robot_geoms)
-            if self._failure is None
-            else [False]
-        )
-        n = len(self.task_impl.assemblies)
-        info = {
-            "is_success": bool(self._failure is None and all(assembled)),
-            "parts_assembled": int(sum(assembled)) if self._failure is None else 0,
-            "n_assemblies": n,
-        }
+    def info(self) -> dict[str, Any]:
+        """What `step` would report in `info` for the current state (`is_success` and the task's figures)."""
+        return self._info(self._evaluate())
+
+    def _evaluate(self) -> Evaluation:
+        """The task's verdict; an episode that failed (see `failure`) is neither solved nor rewarded."""
+        evaluation = self.task_impl.evaluate(self)
+        if self._failure is None:
+            return evaluation
+        return Evaluation(success=False, reward=0.0, info=evaluation.info)
+
+    def _info(self, evaluation: Evaluation) -> dict[str, Any]:
+        info = {"is_success": bool(evaluation.success), **evaluation.info}
         if self._failure is not None:
             info["failure_reason"] = self._failure
         return info

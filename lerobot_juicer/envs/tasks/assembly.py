@@ -1,0 +1,187 @@
+"""Assembly tasks: parts whose relative pose, once released and at rest, says whether they are assembled.
+
+A task lists its parts and `Assembly` pairs; the env, the success check, the reward (the share of
+assemblies done), the state API and the experts' goals all work from those lists, so a new furniture
+task is one more class.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+
+from lerobot_juicer.envs.tasks.base import PART_PREFIX, Evaluation, Task, body_pose
+
+if TYPE_CHECKING:
+    import mujoco
+
+    from lerobot_juicer.envs.env import JuicerEnv
+
+# The part to pick starts this far from every other part (a finger fits beside it); a scatter that
+# puts it closer is drawn again (see `JuicerEnv`'s layout draws).
+PICK_ROOM = 0.008
+
+
+class Symmetry(StrEnum):
+    NONE = "none"
+    AXIAL = "axial"  # any rotation about the part's z axis looks the same (a round leg)
+    SQUARE = "square"  # quarter turns about z look the same (a square peg)
+    CYLINDER = "cylinder"  # a plain round rod: any turn about z, and either end first
+
+
+@dataclass(frozen=True)
+class Assembly:
+    """`child` is assembled when its pose relative to `parent` is within tolerance of `rel_pos/rel_quat`,
+    the robot no longer touches it (released, not pushed) and it is at rest.
+
+    Pose thresholds default to FurnitureSim's: 5 mm per axis and a rotation cosine of at least 0.94. At
+    rest means linear speed at most `rest_speed` (m/s) and angular speed at most `rest_spin` (rad/s): a
+    part settled in its parent jitters below 1 mm/s and 0.03 rad/s, one still dropping after release
+    moves at several cm/s.
+    """
+
+    child: str
+    parent: str
+    rel_pos: tuple[float, float, float]
+    rel_quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    symmetry: Symmetry = Symmetry.NONE
+    pos_tol: float = 0.005
+    rot_cos_tol: float = 0.94
+    rest_speed: float = 0.01
+    rest_spin: float = 0.1
+
+
+
+class AssemblyTask(Task):
+    """Base class: subclasses add their geometry in `build`, say where parts start in `initial_poses`
+    and list the `assemblies` that make the task solved."""
+
+    family: ClassVar[str] = "assembly"
+    assemblies: ClassVar[list[Assembly]] = []
+
+    def __init__(self, clearance: float = 0.0015):
+        if not 0.0 < clearance < 0.01:
+            raise ValueError(f"clearance must be in (0, 0.01) m, got {clearance}")
+        self.clearance = clearance
+
+    def assembled(self, model: mujoco.MjModel, data: mujoco.MjData, robot_geoms: np.ndarray) -> list[bool]:
+        """One flag per assembly, in order: the child in place, untouched by the geoms flagged in
+        `robot_geoms` (a boolean mask over the model's geoms) and at rest."""
+        return [
+            in_place(model, data, a)
+            and at_rest(model, data, a)
+            and not touches(model, data, a.child, robot_geoms)
+            for a in self.assemblies
+        ]
+
+    def evaluate(self, env: JuicerEnv) -> Evaluation:
+        done = self.assembled(env.model, env.data, env.robot_geoms)
+        n = len(done)
+        return Evaluation(
+            success=all(done),
+            reward=sum(done) / n if n else 0.0,
+            info={"parts_assembled": int(sum(done)), "n_assemblies": n},
+        )
+
+    def describe(self, env: JuicerEnv) -> dict:
+        done = self.assembled(env.model, env.data, env.robot_geoms)
+        return {
+            "assemblies": [
+                {"child": a.child, "parent": a.parent, "assembled": ok}
+                for a, ok in zip(self.assemblies, done, strict=True)
+            ]
+        }
+
+    def layout_ok(self, env: JuicerEnv) -> bool:
+        return self.pick_room(env.model, env.data) > PICK_ROOM
+
+    def pick_room(self, model: mujoco.MjModel, data: mujoco.MjData) -> float:
+        """Smallest gap between a part some assembly picks up and any other part."""
+        import mujoco
+
+        geoms = {
+            p.name: np.flatnonzero(model.geom_bodyid == model.body(PART_PREFIX + p.name).id) for p in self.parts
+        }
+        fromto = np.zeros(6)
+        gaps = [
+            mujoco.mj_geomDistance(model, data, int(i), int(j), 2 * PICK_ROOM, fromto)
+            for child in {a.child for a in self.assemblies}
+            for other in set(geoms) - {child}
+            for i in geoms[child]
+            for j in geoms[other]
+        ]
+        return min(gaps, default=np.inf)
+
+
+def relative_pose(
+    model: mujoco.MjModel, data: mujoco.MjData, child: str, parent: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """Child pose expressed in the parent's frame."""
+    import mujoco
+
+    pc, qc = body_pose(model, data, child)
+    pp, qp = body_pose(model, data, parent)
+    qp_inv = np.zeros(4)
+    mujoco.mju_negQuat(qp_inv, qp)
+    rel_pos = np.zeros(3)
+    mujoco.mju_rotVecQuat(rel_pos, pc - pp, qp_inv)
+    rel_quat = np.zeros(4)
+    mujoco.mju_mulQuat(rel_quat, qp_inv, qc)
+    return rel_pos, rel_quat
+
+
+def rotation_cosine(q_actual: np.ndarray, q_target: np.ndarray, symmetry: Symmetry) -> float:
+    """Cosine of the rotation angle between two orientations, after discounting the part's symmetry."""
+    import mujoco
+
+    ra, rt = np.zeros(9), np.zeros(9)
+    mujoco.mju_quat2Mat(ra, q_actual)
+    mujoco.mju_quat2Mat(rt, q_target)
+    ra, rt = ra.reshape(3, 3), rt.reshape(3, 3)
+    if symmetry is Symmetry.AXIAL:
+        return float(ra[:, 2] @ rt[:, 2])
+    if symmetry is Symmetry.CYLINDER:
+        return float(abs(ra[:, 2] @ rt[:, 2]))
+    candidates = [0.0] if symmetry is Symmetry.NONE else [0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi]
+    best = -1.0
+    for yaw in candidates:
+        c, s = np.cos(yaw), np.sin(yaw)
+        rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+        err = (rt @ rz).T @ ra
+        best = max(best, (np.trace(err) - 1.0) / 2.0)
+    return float(best)
+
+
+def in_place(model: mujoco.MjModel, data: mujoco.MjData, a: Assembly) -> bool:
+    """The child's pose relative to its parent is within the assembly's position and rotation tolerance."""
+    rel_pos, rel_quat = relative_pose(model, data, a.child, a.parent)
+    if np.any(np.abs(rel_pos - np.asarray(a.rel_pos)) > a.pos_tol):
+        return False
+    return rotation_cosine(rel_quat, np.asarray(a.rel_quat, float), a.symmetry) >= a.rot_cos_tol
+
+
+def at_rest(model: mujoco.MjModel, data: mujoco.MjData, a: Assembly) -> bool:
+    """The child's free joint moves slower than the assembly's rest speeds (a part without one is at rest)."""
+    joint = model.body(PART_PREFIX + a.child).jntadr[0]
+    if joint < 0:
+        return True
+    dof = model.jnt_dofadr[joint]
+    velocity = data.qvel[dof : dof + 6]  # free joint: linear (world frame), then angular (body frame)
+    return bool(np.linalg.norm(velocity[:3]) <= a.rest_speed and np.linalg.norm(velocity[3:]) <= a.rest_spin)
+
+
+def touches(model: mujoco.MjModel, data: mujoco.MjData, part: str, geoms: np.ndarray) -> bool:
+    """Whether any geom flagged in the boolean mask `geoms` is in contact with `part` (its body tree)."""
+    root = model.body(PART_PREFIX + part).id
+    ncon = data.ncon
+    if ncon == 0:
+        return False
+    g1, g2 = data.contact.geom1[:ncon], data.contact.geom2[:ncon]
+    on_part1 = model.body_rootid[model.geom_bodyid[g1]] == root
+    on_part2 = model.body_rootid[model.geom_bodyid[g2]] == root
+    return bool(np.any((on_part1 & geoms[g2]) | (on_part2 & geoms[g1])))
+
+
