@@ -98,3 +98,16 @@ def rot6d_to_matrix(r6: np.ndarray) -> np.ndarray:
 def matrix_to_rot6d(mat: np.ndarray) -> np.ndarray:
     """The 6-D representation of a rotation: its first two columns."""
     return np.concatenate([mat[:, 0], mat[:, 1]])
+
+
+def euler_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """Quaternion (w, x, y, z) of intrinsic x-y-z Euler angles (MuJoCo's default `euler` convention)."""
+    x, y, z, w = Rotation.from_euler("XYZ", [roll, pitch, yaw]).as_quat()
+    return np.array([w, x, y, z])
+
+
+def random_quat(rng: np.random.Generator) -> np.ndarray:
+    """A rotation drawn uniformly on SO(3) (w, x, y, z; w >= 0)."""
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    return q if q[0] >= 0 else -q

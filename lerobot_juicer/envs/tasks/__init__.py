@@ -1,7 +1,7 @@
-"""Task registry: importing this package registers every built-in task."""
+"""Task registry: importing this package registers every built-in task (assembly and tabletop)."""
 
-from lerobot_juicer.envs.tasks import one_leg, peg_in_hole  # noqa: F401
+from lerobot_juicer.envs.tasks import one_leg, peg_in_hole, tabletop  # noqa: F401
 from lerobot_juicer.envs.tasks.assembly import AssemblyTask
-from lerobot_juicer.envs.tasks.base import TASKS, Randomness, get_task_class
+from lerobot_juicer.envs.tasks.base import TASKS, Randomness, Task, get_task_class, tasks_of
 
-__all__ = ["TASKS", "AssemblyTask", "Randomness", "get_task_class"]
+__all__ = ["TASKS", "AssemblyTask", "Randomness", "Task", "get_task_class", "tasks_of"]

@@ -54,7 +54,6 @@ class Assembly:
     rest_spin: float = 0.1
 
 
-
 class AssemblyTask(Task):
     """Base class: subclasses add their geometry in `build`, say where parts start in `initial_poses`
     and list the `assemblies` that make the task solved."""
@@ -103,7 +102,8 @@ class AssemblyTask(Task):
         import mujoco
 
         geoms = {
-            p.name: np.flatnonzero(model.geom_bodyid == model.body(PART_PREFIX + p.name).id) for p in self.parts
+            p.name: np.flatnonzero(model.geom_bodyid == model.body(PART_PREFIX + p.name).id)
+            for p in self.parts
         }
         fromto = np.zeros(6)
         gaps = [
@@ -183,5 +183,3 @@ def touches(model: mujoco.MjModel, data: mujoco.MjData, part: str, geoms: np.nda
     on_part1 = model.body_rootid[model.geom_bodyid[g1]] == root
     on_part2 = model.body_rootid[model.geom_bodyid[g2]] == root
     return bool(np.any((on_part1 & geoms[g2]) | (on_part2 & geoms[g1])))
-
-

@@ -145,9 +145,7 @@ class Task:
         """A camera facing the robot across the workspace, scaled to the arm's size."""
         cx, cy = robot.workspace_center
         scale = robot.reach
-        return CameraPose(
-            eye=(cx + 0.8 * scale, cy, 0.6 * scale), target=(cx - 0.1 * scale, cy, 0.2 * scale)
-        )
+        return CameraPose(eye=(cx + 0.8 * scale, cy, 0.6 * scale), target=(cx - 0.1 * scale, cy, 0.2 * scale))
 
     def initial_poses(
         self, robot: RobotSpec, rng: np.random.Generator, randomness: Randomness
