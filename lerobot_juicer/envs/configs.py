@@ -1,4 +1,4 @@
-"""LeRobot env types: `--env.type=juicer_assembly` in `lerobot-train` / `lerobot-eval`.
+"""LeRobot env types: `--env.type=juicer_assembly` and `--env.type=juicer_tabletop`.
 
 Features are derived from the robot and the cameras, so what a policy trained on our simulated data
 expects is exactly what the same robot's real follower produces (`observation.state`, `action`,
@@ -8,7 +8,9 @@ expects is exactly what the same robot's real follower produces (`observation.st
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
+import gymnasium as gym
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
@@ -17,7 +19,9 @@ from lerobot_juicer.envs.registration import gym_id
 from lerobot_juicer.envs.robot_catalog import get_robot
 from lerobot_juicer.envs.scene import CAMERAS
 from lerobot_juicer.envs.tasks import get_task_class
+from lerobot_juicer.envs.tasks.tabletop.base import domain_tasks
 
+TOY_SPLITS = ("train", "test")
 OBS_TYPES = ("pixels_agent_pos", "state", "pixels_agent_pos_environment_state")
 ACTION_SPACES = ("joint", "ee")
 EE_ACTION_NAMES = [
@@ -34,16 +38,16 @@ EE_ACTION_NAMES = [
 ]
 
 
-@EnvConfig.register_subclass("juicer_assembly")
 @dataclass
-class JuicerAssemblyEnvConfig(EnvConfig):
-    # Task name: one_leg or peg_in_hole (the gym id juicer/<Task>-v0 is derived from it).
-    task: str | None = "peg_in_hole"
+class JuicerEnvConfig(EnvConfig):
+    """Fields and features both env types share; a subclass says which tasks its `task` field names."""
+
+    family: ClassVar[str]
     # Robot: so100, so101, koch (LeRobot's followers' units) or panda (the papers' 7-DoF arm).
     robot: str = "so100"
     # joint: absolute joint targets in real units; ee: tcp xyz + 6-D rotation + gripper via IK.
     action_space: str = "joint"
-    # pixels_agent_pos (cameras + joints), state (joints + part poses, no rendering), or both.
+    # pixels_agent_pos (cameras + joints), state (joints + object poses, no rendering), or both.
     obs_type: str = "pixels_agent_pos"
     fps: int = 30
     # Camera image size; both cameras share it (LeRobot's diffusion needs equal shapes).
@@ -53,10 +57,8 @@ class JuicerAssemblyEnvConfig(EnvConfig):
     # the observations: a state-only or 64 px policy's rollouts are still shown at this size.
     visualization_height: int = 224
     visualization_width: int = 224
-    # Initial-state randomness of the parts: low, med or high.
+    # Initial-state randomness of the objects: low, med or high.
     randomness: str = "low"
-    # Total clearance between a part and its socket, metres (1–2 mm is tight).
-    clearance: float = 0.0015
     # Seconds per episode; None uses the task's default.
     episode_seconds: float | None = None
     shadows: bool = False
@@ -71,8 +73,16 @@ class JuicerAssemblyEnvConfig(EnvConfig):
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=dict)
 
+    def task_names(self) -> list[str]:
+        """The registered tasks this config runs (one, or a domain's several)."""
+        raise NotImplementedError
+
+    def task_options(self, task: str) -> dict:
+        """Options of the task's constructor that this config sets."""
+        return {}
+
     def __post_init__(self):
-        get_task_class(self.task, "assembly")  # unknown names fail here, listing the valid ones
+        tasks = self.task_names()  # unknown names fail here, listing the valid ones
         robot = get_robot(self.robot)
         if self.action_space not in ACTION_SPACES:
             raise ValueError(
@@ -97,8 +107,13 @@ class JuicerAssemblyEnvConfig(EnvConfig):
                 )
                 self.features_map[f"pixels/{cam}"] = f"{OBS_IMAGES}.{cam}"
         if self.obs_type != "pixels_agent_pos":
-            n_env = len(get_task_class(self.task).environment_state_names())
-            self.features["environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(n_env,))
+            sizes = {t: len(get_task_class(t).environment_state_names()) for t in tasks}
+            if len(set(sizes.values())) > 1:
+                raise ValueError(
+                    f"environment_state differs in size between these tasks ({sizes}); "
+                    f"run one domain at a time with obs_type={self.obs_type}"
+                )
+            self.features["environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(sizes[tasks[0]],))
             self.features_map["environment_state"] = OBS_ENV_STATE
 
     @property
@@ -107,17 +122,21 @@ class JuicerAssemblyEnvConfig(EnvConfig):
 
     @property
     def gym_id(self) -> str:
-        return gym_id(get_task_class(self.task).gym_name)
+        return gym_id(get_task_class(self.task_names()[0]).gym_name)
+
+    def max_steps_of(self, task: str) -> int:
+        seconds = self.episode_seconds or get_task_class(task).episode_seconds
+        return int(round(seconds * self.fps))
 
     @property
     def max_episode_steps(self) -> int:
-        seconds = self.episode_seconds or get_task_class(self.task).episode_seconds
-        return int(round(seconds * self.fps))
+        return self.max_steps_of(self.task_names()[0])
 
-    def sim_kwargs(self, **overrides) -> dict:
+    def sim_kwargs(self, task: str | None = None, **overrides) -> dict:
         """Keyword arguments of `JuicerEnv` for this config: the one place a config becomes an env."""
+        task = task or self.task_names()[0]
         kwargs = {
-            "task": self.task,
+            "task": task,
             "robot": self.robot,
             "action_space": self.action_space,
             "obs_type": self.obs_type,
@@ -125,7 +144,7 @@ class JuicerAssemblyEnvConfig(EnvConfig):
             "visualization_size": (self.visualization_height, self.visualization_width),
             "fps": self.fps,
             "randomness": self.randomness,
-            "task_options": {"clearance": self.clearance},
+            "task_options": self.task_options(task),
             "shadows": self.shadows,
             "domain_randomization": {
                 "lighting": self.randomize_lighting,
@@ -137,12 +156,16 @@ class JuicerAssemblyEnvConfig(EnvConfig):
         }
         return {**kwargs, **overrides}
 
-    @property
-    def gym_kwargs(self) -> dict:
-        """What LeRobot's `make_env` passes to `gym.make(self.gym_id, ...)` (the task is in the gym id)."""
-        kwargs = self.sim_kwargs(max_episode_steps=self.max_episode_steps)
+    def gym_kwargs_of(self, task: str) -> dict:
+        """What `gym.make(<task's gym id>, ...)` gets (the task itself is in the gym id)."""
+        kwargs = self.sim_kwargs(task, max_episode_steps=self.max_steps_of(task))
         del kwargs["task"]
         return kwargs
+
+    @property
+    def gym_kwargs(self) -> dict:
+        """What LeRobot's `make_env` passes to `gym.make(self.gym_id, ...)`."""
+        return self.gym_kwargs_of(self.task_names()[0])
 
     def generation_kwargs(self) -> dict:
         """The generators' env: driven in joint space (experts and policies command joint targets), ending
@@ -167,6 +190,71 @@ class JuicerAssemblyEnvConfig(EnvConfig):
                     "info": {"is_depth_map": False},
                 }
         if self.obs_type != "pixels_agent_pos":
-            names = get_task_class(self.task).environment_state_names()
-            features[OBS_ENV_STATE] = {"dtype": "float32", "shape": (len(names),), "names": names}
+            env_names = get_task_class(self.task_names()[0]).environment_state_names()
+            features[OBS_ENV_STATE] = {"dtype": "float32", "shape": (len(env_names),), "names": env_names}
         return features
+
+
+@EnvConfig.register_subclass("juicer_assembly")
+@dataclass
+class JuicerAssemblyEnvConfig(JuicerEnvConfig):
+    """JUICER's assembly world: one task (`one_leg`, `peg_in_hole`) per config."""
+
+    family: ClassVar[str] = "assembly"
+    # Task name: one_leg or peg_in_hole (the gym id juicer/<Task>-v0 is derived from it).
+    task: str | None = "peg_in_hole"
+    # Total clearance between a part and its socket, metres (1–2 mm is tight).
+    clearance: float = 0.0015
+
+    def task_names(self) -> list[str]:
+        get_task_class(self.task, self.family)
+        return [self.task]
+
+    def task_options(self, task: str) -> dict:
+        return {"clearance": self.clearance}
+
+
+@EnvConfig.register_subclass("juicer_tabletop")
+@dataclass
+class JuicerTabletopEnvConfig(JuicerEnvConfig):
+    """ScalingUp's language tabletop world. `task` is a domain (balance, catapult, transport, mailbox,
+    drawer) or a comma-separated list of them; `create_envs` returns one vector env per task of each,
+    as LeRobot's LIBERO suites do, so `lerobot-eval` reports success per task."""
+
+    family: ClassVar[str] = "tabletop"
+    task: str | None = "balance"
+    # transport's toys: the 22 training shapes or the 8 held-out ones.
+    toy_split: str = "train"
+
+    def __post_init__(self):
+        if self.toy_split not in TOY_SPLITS:
+            raise ValueError(f"unknown toy_split {self.toy_split!r}; choose one of: {', '.join(TOY_SPLITS)}")
+        super().__post_init__()
+
+    def task_names(self) -> list[str]:
+        return domain_tasks(self.task or "")
+
+    def task_options(self, task: str) -> dict:
+        return {k: v for k, v in {"toy_split": self.toy_split}.items() if k in get_task_class(task).options}
+
+    def create_envs(
+        self, n_envs: int, use_async_envs: bool = False
+    ) -> dict[str, dict[int, gym.vector.VectorEnv]]:
+        """{domain: {task index: VectorEnv of n_envs}}: every task of every domain in `task`."""
+        if n_envs < 1:
+            raise ValueError(f"n_envs must be at least 1, got {n_envs}")
+        env_cls = gym.vector.AsyncVectorEnv if use_async_envs and n_envs > 1 else gym.vector.SyncVectorEnv
+        extra = {"context": "forkserver"} if env_cls is gym.vector.AsyncVectorEnv else {}
+        out: dict[str, dict[int, gym.vector.VectorEnv]] = {}
+        for task in self.task_names():
+            cls = get_task_class(task)
+            env_id, kwargs = gym_id(cls.gym_name), self.gym_kwargs_of(task)
+
+            def make_one(env_id=env_id, kwargs=kwargs):
+                return gym.make(env_id, disable_env_checker=self.disable_env_checker, **kwargs)
+
+            tasks = out.setdefault(cls.domain, {})
+            tasks[len(tasks)] = env_cls(
+                [make_one] * n_envs, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP, **extra
+            )
+        return out

@@ -1,0 +1,128 @@
+"""`--env.type=juicer_tabletop` as LeRobot uses it: domains → one vector env per task, instructions,
+rewards that say something, exact replay, and the env core shared with the assembly world."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig, JuicerTabletopEnvConfig
+from lerobot_juicer.envs.env import JuicerEnv
+from lerobot_juicer.envs.tasks import TASKS, get_task_class
+from lerobot_juicer.envs.tasks.tabletop import domains
+
+SCALINGUP_DOMAINS = ("balance", "catapult", "transport", "mailbox", "drawer")
+
+
+def test_unknown_domain_lists_the_domains():
+    with pytest.raises(ValueError, match="unknown tabletop domain 'kitchen'; choose from: balance"):
+        JuicerTabletopEnvConfig(task="kitchen")
+
+
+def test_unknown_toy_split_lists_the_splits():
+    with pytest.raises(ValueError, match="unknown toy_split 'val'; choose one of: train, test"):
+        JuicerTabletopEnvConfig(task="balance", toy_split="val")
+
+
+def test_assembly_config_refuses_a_tabletop_task():
+    with pytest.raises(ValueError, match="unknown task 'balance'; choose one of: one_leg, peg_in_hole"):
+        JuicerAssemblyEnvConfig(task="balance")
+
+
+def test_each_registered_domain_is_one_of_scalingups():
+    assert set(domains()) <= set(SCALINGUP_DOMAINS)
+    for domain, tasks in domains().items():
+        assert tasks and all(get_task_class(t).domain == domain for t in tasks)
+
+
+def test_create_envs_gives_one_vector_env_per_task_with_its_instruction():
+    cfg = JuicerTabletopEnvConfig(task=",".join(domains()), obs_type="state")
+    envs = cfg.create_envs(n_envs=2)
+    try:
+        assert list(envs) == list(domains())
+        for domain, by_index in envs.items():
+            assert sorted(by_index) == list(range(len(domains()[domain])))
+            for index, vec in by_index.items():
+                task = domains()[domain][index]
+                assert vec.num_envs == 2
+                assert vec.call("task_description") == (get_task_class(task).instruction,) * 2
+                assert vec.call("_max_episode_steps")[0] == cfg.max_steps_of(task)
+    finally:
+        for by_index in envs.values():
+            for vec in by_index.values():
+                vec.close()
+
+
+@pytest.mark.parametrize("task", [t for t, c in TASKS.items() if c.family == "tabletop"][:1])
+def test_check_env_passes(task):
+    env = gym.make(f"juicer/{get_task_class(task).gym_name}-v0", obs_type="state", robot="so100")
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+def _settled(task: str, robot: str = "so100", seed: int = 0) -> JuicerEnv:
+    env = JuicerEnv(task=task, robot=robot, obs_type="state")
+    env.reset(seed=seed)
+    return env
+
+
+def test_replay_after_set_state_is_bit_identical():
+    env = _settled("balance")
+    rng = np.random.default_rng(0)
+    low, high = env.action_space.low, env.action_space.high
+    actions = [env.joint_positions() + rng.normal(0, 3, env.action_space.shape) for _ in range(40)]
+    actions = [np.clip(a, low, high) for a in actions]
+    for a in actions[:20]:
+        env.step(a)
+    saved = env.get_state()
+    first = [env.step(a)[0]["environment_state"] for a in actions[20:]]
+    env.set_state(saved)
+    second = [env.step(a)[0]["environment_state"] for a in actions[20:]]
+    np.testing.assert_array_equal(np.array(first), np.array(second))
+
+
+def test_balance_reward_and_success_follow_the_bus_on_the_block():
+    import mujoco
+
+    env = _settled("balance")
+    assert env.info()["is_success"] is False
+    top = env.data.body("part/red_block").xpos.copy()
+    block_half = env.model.geom_size[env.model.body("part/red_block").geomadr[0]][2]
+    bus = env.model.body("part/school_bus_toy")
+    bus_half = env.model.geom_size[bus.geomadr[0]][2]
+    adr = env.model.joint("part/school_bus_toy").qposadr[0]
+    env.data.qpos[adr : adr + 3] = top + [0, 0, block_half + bus_half + 1e-4]
+    env.data.qpos[adr + 3 : adr + 7] = [1, 0, 0, 0]
+    env.data.qvel[:] = 0
+    mujoco.mj_forward(env.model, env.data)
+    for _ in range(15):  # half a second: the bus comes to rest on the block
+        _, reward, *_ = env.step(env.joint_positions())
+    info = env.info()
+    assert info["is_success"] and info["conditions_met"] == info["n_conditions"] == 1
+    assert reward == 1.0
+
+
+def test_an_object_on_the_floor_ends_the_episode():
+    import mujoco
+
+    env = _settled("balance")
+    adr = env.model.joint("part/school_bus_toy").qposadr[0]
+    env.data.qpos[adr : adr + 3] = [0.0, 2.0, -0.2]  # beyond the table's edge, below its top
+    mujoco.mj_forward(env.model, env.data)
+    _, reward, terminated, _, info = env.step(env.joint_positions())
+    assert terminated and reward == 0.0 and not info["is_success"]
+    assert info["failure_reason"] == "the school bus toy fell off the table"
+
+
+def test_environment_state_names_match_the_observation():
+    cfg = JuicerTabletopEnvConfig(task="balance", obs_type="state")
+    env = _settled("balance")
+    obs = env.step(env.joint_positions())[0]
+    names = cfg.dataset_features()["observation.environment_state"]["names"]
+    assert obs["environment_state"].shape == (len(names),) == cfg.features["environment_state"].shape
+
+
+def test_scene_tree_lists_objects_and_parts():
+    env = _settled("balance")
+    assert env.scene_tree() == "- table\n- red block\n- school bus toy"
