@@ -5,6 +5,12 @@
 gym-aloha pins an older MuJoCo, so it runs in its own virtual environment (`python -m venv X &&
 X/bin/pip install gym-aloha`), driven through a subprocess; without `--aloha-python` its row is skipped.
 Targets (issue 3): ours within 20% of raw; at least 20x gym-aloha in camera frames per second.
+Any registered task runs, the tabletop domains' included (`--task drawer_crayon_box_top`).
+
+    .venv/bin/python benchmarks/bench_env.py --state-api --task mailbox --steps 300
+
+`--state-api` measures what success checks cost: a state-only env step against one `env.state()`
+snapshot plus the five ScalingUp predicates on names of the scene (target: under 10 % of a step).
 
     .venv/bin/python benchmarks/bench_env.py --noslip --steps 2000 --rounds 5
 
@@ -126,6 +132,50 @@ def report_noslip(args) -> None:
     print(f"the no-slip pass costs {1 - medians[scene] / off:.1%} of the step rate without it")
 
 
+def bench_state_api(steps: int, task: str, robot: str) -> dict[str, float]:
+    """Seconds per state-only env step, and per snapshot + the five predicates, on one settled scene."""
+    from lerobot_juicer.envs import state_api
+    from lerobot_juicer.envs.env import JuicerEnv
+
+    env = JuicerEnv(task=task, robot=robot, obs_type="state")
+    obs, _ = env.reset(seed=0)
+    action = obs["agent_pos"]
+    state = env.state()
+    objects = list(state.objects)
+    a, b = objects[-1], objects[0]  # a free object last in body order, and the table
+    jointed = next(
+        (n for n in state.names() if state.joint(n) is not None and state.joint(n).kind != "free"), None
+    )
+
+    def checks() -> None:
+        s = env.state()
+        state_api.check_contact(s, a, b)
+        state_api.check_on_top_of(s, a, b)
+        state_api.check_inside(s, a, b)
+        if jointed is not None:
+            state_api.check_activated(s, jointed)
+            state_api.check_deactivated(s, jointed)
+
+    env.step(action)
+    t = time.perf_counter()
+    for _ in range(steps):
+        env.step(action)
+    step_s = (time.perf_counter() - t) / steps
+    t = time.perf_counter()
+    for _ in range(steps):
+        checks()
+    checks_s = (time.perf_counter() - t) / steps
+    return {"step_s": step_s, "checks_s": checks_s, "jointed": jointed or "none"}
+
+
+def report_state_api(args) -> None:
+    r = bench_state_api(args.steps, args.task, args.robot)
+    print(f"{args.task} on {args.robot}, obs_type=state, control at 30 fps, {args.steps} steps each")
+    print(f"env step (physics + task evaluation): {1e3 * r['step_s']:.2f} ms")
+    print(f"snapshot + 5 predicates (joint: {r['jointed']}): {1e3 * r['checks_s']:.3f} ms")
+    print(f"ratio: {r['checks_s'] / r['step_s']:.1%} of a step (target: under 10%)")
+
+
 def bench_aloha(python: str, size: int, steps: int) -> dict | None:
     out = subprocess.run(
         [python, "-c", ALOHA_SNIPPET, str(size), str(steps)],
@@ -152,11 +202,15 @@ def main() -> None:
     parser.add_argument("--aloha-python", default=None, help="python of a venv with gym-aloha installed")
     parser.add_argument("--noslip", action="store_true", help="compare state-only steps/s without no-slip")
     parser.add_argument("--rounds", type=int, default=5, help="--noslip: alternating rounds per setting")
+    parser.add_argument("--state-api", action="store_true", help="cost of a snapshot + five predicates")
     args = parser.parse_args()
     if args.steps is None:
         args.steps = 2000 if args.noslip else 150
     if args.noslip:
         report_noslip(args)
+        return
+    if args.state_api:
+        report_state_api(args)
         return
 
     print(f"{args.task} on {args.robot}, control at 30 fps, {os.environ['MUJOCO_GL']} rendering, no shadows")

@@ -38,6 +38,14 @@ EE_ACTION_NAMES = [
 ]
 
 
+def camera_randomization(robot) -> dict:
+    """ScalingUp's front-camera ranges (±0.1 / 0.2 / 0.1 m, fovy 35–50°), the offsets scaled to the arm."""
+    from lerobot_juicer.envs.tasks.tabletop.base import layout_scale
+
+    s = layout_scale(robot)
+    return {"front_offset": (0.1 * s, 0.2 * s, 0.1 * s), "front_fovy": (35.0, 50.0)}
+
+
 @dataclass
 class JuicerEnvConfig(EnvConfig):
     """Fields and features both env types share; a subclass says which tasks its `task` field names."""
@@ -62,10 +70,12 @@ class JuicerEnvConfig(EnvConfig):
     # Seconds per episode; None uses the task's default.
     episode_seconds: float | None = None
     shadows: bool = False
-    # Domain randomization (sim-to-real): lighting, colours, camera position noise (m).
+    # Domain randomization (sim-to-real): lighting, colours, camera position noise (m); `randomize_camera`
+    # moves the front camera and redraws its field of view over ScalingUp's ranges (scaled to the arm).
     randomize_lighting: bool = False
     randomize_colors: bool = False
     camera_jitter: float = 0.0
+    randomize_camera: bool = False
     render_mode: str = "rgb_array"
     # Path of an MJCF replacing the built-in arm (e.g. a MuJoCo Menagerie model with joints, actuators,
     # a `tcp` site and a `wrist` camera named as LeRobot's motors); None uses the built-in model.
@@ -150,6 +160,7 @@ class JuicerEnvConfig(EnvConfig):
                 "lighting": self.randomize_lighting,
                 "colors": self.randomize_colors,
                 "camera_jitter": self.camera_jitter,
+                **(camera_randomization(get_robot(self.robot)) if self.randomize_camera else {}),
             },
             "render_mode": self.render_mode,
             "robot_model": self.robot_model,

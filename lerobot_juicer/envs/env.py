@@ -21,9 +21,10 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
+from lerobot_juicer.envs.naming import ROBOT_PREFIX
 from lerobot_juicer.envs.randomization import DomainRandomization, DomainRandomizer
 from lerobot_juicer.envs.robot_catalog import get_robot
-from lerobot_juicer.envs.robots import ROBOT_PREFIX, RobotSpec
+from lerobot_juicer.envs.robots import RobotSpec
 from lerobot_juicer.envs.scene import CAMERAS, SceneOptions, build_scene
 from lerobot_juicer.envs.tasks import Randomness, get_task_class
 from lerobot_juicer.envs.tasks.base import PART_PREFIX, Evaluation, body_pose

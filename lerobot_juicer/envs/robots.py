@@ -21,7 +21,6 @@ if TYPE_CHECKING:
 
 Vec3 = tuple[float, float, float]
 
-ROBOT_PREFIX = "robot/"
 GRIPPER_JOINT = "gripper"
 ROBOT_CONTYPE = 2
 

@@ -12,7 +12,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lerobot_juicer.envs.robots import ROBOT_PREFIX, RobotSpec, look_at_quat, robot_model_spec
+from lerobot_juicer.envs.naming import ROBOT_PREFIX
+from lerobot_juicer.envs.robots import RobotSpec, look_at_quat, robot_model_spec
 
 if TYPE_CHECKING:
     import mujoco

@@ -12,13 +12,15 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
-import mujoco
 import numpy as np
 
-OBJECT_PREFIX = "part/"
-ROBOT_PREFIX = "robot/"
+from lerobot_juicer.envs.naming import PART_PREFIX, ROBOT_PREFIX
+
+if TYPE_CHECKING:
+    import mujoco
+
 ROBOT = "robot"  # `other_object` of a contact with a robot geom
 WORLD = "world"  # `other_object` and `other_link` of a contact with any other non-object geom
 ACTIVATION_FRACTION = 0.2  # a joint is activated within this fraction of its range from the high end
@@ -27,12 +29,8 @@ CONTAINMENT = 0.25
 
 Vec3 = tuple[float, float, float]
 JointKind = Literal["revolute", "prismatic", "free", "ball"]
-_KINDS: dict[int, JointKind] = {
-    int(mujoco.mjtJoint.mjJNT_HINGE): "revolute",
-    int(mujoco.mjtJoint.mjJNT_SLIDE): "prismatic",
-    int(mujoco.mjtJoint.mjJNT_FREE): "free",
-    int(mujoco.mjtJoint.mjJNT_BALL): "ball",
-}
+# MuJoCo's mjtJoint values (fixed by its C API): free 0, ball 1, slide 2, hinge 3.
+_KINDS: dict[int, JointKind] = {3: "revolute", 2: "prismatic", 0: "free", 1: "ball"}
 _SCALAR_KINDS = ("revolute", "prismatic")
 _WIDTH = {"revolute": 1, "prismatic": 1, "free": 7, "ball": 4}  # qpos entries per joint
 _CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
@@ -159,9 +157,9 @@ class SceneIndex:
         link_of_body = np.full(model.nbody, -1, dtype=int)
         for body in range(model.nbody):
             name = model.body(body).name
-            if not name.startswith(OBJECT_PREFIX):
+            if not name.startswith(PART_PREFIX):
                 continue
-            parts = name[len(OBJECT_PREFIX) :].split("/")
+            parts = name[len(PART_PREFIX) :].split("/")
             obj = parts[0].replace("_", " ")
             if len(parts) == 1:
                 if obj in self.objects:

@@ -10,7 +10,7 @@ import lerobot_juicer.envs  # noqa: F401  (registers the gym ids)
 from lerobot_juicer.envs.env import JuicerEnv
 from lerobot_juicer.envs.registration import register_gym_envs
 from lerobot_juicer.envs.robot_catalog import ROBOTS
-from lerobot_juicer.envs.tasks import TASKS
+from lerobot_juicer.envs.tasks import tasks_of
 from lerobot_juicer.envs.tasks.base import PART_PREFIX
 
 SMALL = (64, 64)
@@ -29,7 +29,7 @@ def test_check_env_on_every_registered_id(env_id):
 
 
 @pytest.mark.parametrize("robot", list(ROBOTS))
-@pytest.mark.parametrize("task", list(TASKS))
+@pytest.mark.parametrize("task", tasks_of("assembly"))
 def test_every_robot_and_task_simulates_one_second_warning_free(task, robot):
     env = make(task, robot, obs_type="state")
     obs, _ = env.reset(seed=0)
@@ -44,7 +44,7 @@ def test_every_robot_and_task_simulates_one_second_warning_free(task, robot):
 
 @pytest.mark.parametrize("randomness", ["low", "med", "high"])
 @pytest.mark.parametrize("robot", list(ROBOTS))
-@pytest.mark.parametrize("task", list(TASKS))
+@pytest.mark.parametrize("task", tasks_of("assembly"))
 def test_the_part_to_pick_starts_clear_of_the_others(task, robot, randomness):
     """Room for a finger beside it; a part spawned inside another is thrown off at the first step (the
     Koch's leg was, at every reset, when the layout scaled with the arm and the tabletop did not)."""
@@ -130,7 +130,7 @@ def _put_at_assembled_pose(env, assembly, offset=(0, 0, 0), rot_about_x_deg=0.0)
     return env.info()
 
 
-@pytest.mark.parametrize("task", list(TASKS))
+@pytest.mark.parametrize("task", tasks_of("assembly"))
 def test_success_detector_true_when_assembled_false_when_displaced_or_rotated(task):
     env = make(task, obs_type="state")
     env.reset(seed=0)

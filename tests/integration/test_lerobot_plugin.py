@@ -9,7 +9,7 @@ import av
 import pytest
 
 VENV_BIN = Path(sys.executable).parent
-OUR_ENV_TYPES = {"juicer_assembly"}
+OUR_ENV_TYPES = {"juicer_assembly", "juicer_tabletop"}
 
 
 def _known_policy_types() -> set[str]:

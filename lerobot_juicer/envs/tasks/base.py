@@ -19,13 +19,14 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from lerobot_juicer.envs.naming import PART_PREFIX
+
 if TYPE_CHECKING:
     import mujoco
 
     from lerobot_juicer.envs.env import JuicerEnv
     from lerobot_juicer.envs.robots import RobotSpec
 
-PART_PREFIX = "part/"
 _LANGUAGE = json.loads((Path(__file__).parent / "task_language.json").read_text())
 
 

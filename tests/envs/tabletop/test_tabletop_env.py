@@ -126,3 +126,21 @@ def test_environment_state_names_match_the_observation():
 def test_scene_tree_lists_objects_and_parts():
     env = _settled("balance")
     assert env.scene_tree() == "- table\n- red block\n- school bus toy"
+
+
+def test_randomize_camera_draws_scalingups_ranges_around_the_nominal_view():
+    from lerobot_juicer.envs.robot_catalog import get_robot
+    from lerobot_juicer.envs.tasks.tabletop import layout_scale
+
+    cfg = JuicerTabletopEnvConfig(task="balance", obs_type="state", randomize_camera=True)
+    env = JuicerEnv(**cfg.sim_kwargs())
+    cam = env.model.camera("front").id
+    nominal = JuicerEnv(task="balance", obs_type="state").model.cam_pos[cam].copy()
+    draws = []
+    for seed in range(6):  # repeated resets must not drift: every draw is around the nominal pose
+        env.reset(seed=seed)
+        draws.append((env.model.cam_pos[cam] - nominal, float(env.model.cam_fovy[cam])))
+    bound = np.array([0.1, 0.2, 0.1]) * layout_scale(get_robot("so100"))
+    assert all(np.all(np.abs(offset) <= bound + 1e-12) for offset, _ in draws)
+    assert np.abs(np.array([o for o, _ in draws])).max(axis=0).min() > 0.2 * bound.min()
+    assert all(35.0 <= fovy <= 50.0 for _, fovy in draws) and len({f for _, f in draws}) == 6

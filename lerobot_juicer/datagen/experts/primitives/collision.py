@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from lerobot_juicer.envs.robots import ROBOT_PREFIX, RobotSpec
+from lerobot_juicer.envs.naming import ROBOT_PREFIX
+from lerobot_juicer.envs.robots import RobotSpec
 from lerobot_juicer.envs.tasks.base import PART_PREFIX
 from lerobot_juicer.transforms import make_pose, quat_wxyz
 

@@ -16,7 +16,6 @@ from lerobot_juicer.envs.state_api import check_on_top_of
 from lerobot_juicer.envs.tasks.base import PartInfo, Randomness, register_task
 from lerobot_juicer.envs.tasks.tabletop.base import TabletopTask, source_point
 from lerobot_juicer.envs.tasks.tabletop.objects import add_object, add_primitive
-from lerobot_juicer.transforms import random_quat
 
 if TYPE_CHECKING:
     import mujoco
@@ -62,6 +61,8 @@ class Balance(TabletopTask):
             )
 
     def initial_poses(self, robot: RobotSpec, rng: np.random.Generator, randomness: Randomness):
+        from lerobot_juicer.transforms import random_quat
+
         s = self.scale
         block = source_point((*BLOCK_AT, 0.05 + BLOCK_HALF), s)
         spread = DROP_SPREAD[Randomness(randomness)]
