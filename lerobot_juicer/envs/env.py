@@ -136,6 +136,10 @@ class JuicerEnv(gym.Env):
             [n.startswith(ROBOT_PREFIX) and n.endswith(("_jaw", "_finger")) for n in body_names], dtype=bool
         )
         self._tcp_site = self.model.site(ROBOT_PREFIX + "tcp").id
+        low, high = self.robot.real_ranges[-1]  # the gripper command rises with the opening
+        shut = np.zeros(len(self.robot.motor_names))
+        shut[-1] = low + GRIPPER_CLOSED_SHARE * (high - low)
+        self._gripper_closed_ctrl = float(self.robot.to_sim(shut)[-1])
         self._ik = None
         self._warned_bad_action = False
         self._failure: str | None = None
@@ -312,15 +316,13 @@ class JuicerEnv(gym.Env):
         """The state API's snapshot of this moment: objects → links → joints, contacts, boxes, grasps."""
         from lerobot_juicer.envs.state_api import snapshot
 
-        gripper = self.robot.to_real(self.data.ctrl[self._act])[-1]
-        low, high = self.robot.real_ranges[-1]
         return snapshot(
             self.model,
             self.data,
             gripper_geoms=self.gripper_geoms,
             robot_geoms=self.robot_geoms,
             ee_site=self._tcp_site,
-            gripper_closed=bool(gripper <= low + GRIPPER_CLOSED_SHARE * (high - low)),
+            gripper_closed=bool(self.data.ctrl[self._act[-1]] <= self._gripper_closed_ctrl),
         )
 
     def scene_tree(self, **style) -> str:
