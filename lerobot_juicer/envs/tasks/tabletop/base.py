@@ -26,8 +26,8 @@ if TYPE_CHECKING:
 # ScalingUp's table top is at z = 0.05 in its frame: subtract it to put our table top at z = 0.
 SOURCE_TABLE_TOP = 0.05
 # ScalingUp's table: 0.583 × 1.165 m centred 0.4 m in front of the arm; ours also covers the arm's base
-# and the drawer cabinet beside it.
-TABLE_HALF_EXTENT = (0.45, 0.9)
+# and the drawer cabinet beside it (its back at y = 1.09).
+TABLE_HALF_EXTENT = (0.45, 1.1)
 TABLE_CENTER = (0.3, 0.0)
 TABLE_THICKNESS = 0.05
 FLOOR_DEPTH = 0.35

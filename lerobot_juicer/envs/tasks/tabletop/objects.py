@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from lerobot_juicer.envs.tasks.base import PART_PREFIX
 
 if TYPE_CHECKING:
@@ -58,8 +60,16 @@ def _add_joint(body, name, kind, axis, limits, dynamics) -> mujoco.MjsJoint:
     joint = body.add_joint(name=PART_PREFIX + name, type=kind, axis=list(axis), range=list(limits))
     joint.limited = 1
     for key, value in dynamics.items():
-        setattr(joint, key, value)
+        current = getattr(joint, key)
+        # MjSpec holds damping and stiffness as 3-vectors; the first entry is the linear one MJCF sets.
+        setattr(joint, key, [value] + [0.0] * (len(current) - 1) if hasattr(current, "__len__") else value)
     return joint
+
+
+def axis_quat(axis, angle: float) -> tuple[float, float, float, float]:
+    """The quaternion (w, x, y, z) of a turn by `angle` (rad) about `axis`."""
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    return (float(np.cos(angle / 2)), *(float(v) for v in np.sin(angle / 2) * axis))
 
 
 def add_primitive(
@@ -109,3 +119,25 @@ def add_primitive(
     elif mass is not None:
         geom.mass = mass * scale**3
     return geom
+
+
+# Powers of the layout scale each joint parameter carries when lengths scale by s, masses by s³ and time
+# stays (gravity unchanged): hinge torques go as weight × lever (s⁴), rotor inertia as mass × length² (s⁵);
+# slide forces as weight (s³), per unit of speed or travel (both ∝ s) as s².
+_DYNAMICS_POWER = {
+    "hinge": {"damping": 4, "stiffness": 4, "frictionloss": 4, "armature": 5, "springref": 0},
+    "slide": {"damping": 2, "stiffness": 2, "frictionloss": 3, "armature": 3, "springref": 1},
+}
+
+
+def scaled_dynamics(kind: str, scale: float, **values: float) -> dict[str, float]:
+    """ScalingUp's joint parameters (`damping=5, armature=0.008`, ...) for a layout scaled by `scale`, so
+    that a scaled lid or drawer asks the same share of its weight to move as the original: pass the
+    result to `add_hinge` / `add_slide`."""
+    if kind not in _DYNAMICS_POWER:
+        raise ValueError(f"unknown joint kind {kind!r}; choose one of: {', '.join(_DYNAMICS_POWER)}")
+    powers = _DYNAMICS_POWER[kind]
+    unknown = sorted(set(values) - set(powers))
+    if unknown:
+        raise ValueError(f"unknown joint parameter {unknown[0]!r}; choose from: {', '.join(powers)}")
+    return {key: value * scale ** powers[key] for key, value in values.items()}
