@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 VENV_BIN = Path(sys.executable).parent
-DOMAIN = "balance"  # drawer once it lands
+DOMAIN = "drawer"  # twelve tasks in one group
 
 
 @pytest.mark.slow

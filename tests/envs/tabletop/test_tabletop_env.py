@@ -37,22 +37,33 @@ def test_each_registered_domain_is_one_of_scalingups():
         assert tasks and all(get_task_class(t).domain == domain for t in tasks)
 
 
-def test_create_envs_gives_one_vector_env_per_task_with_its_instruction():
-    cfg = JuicerTabletopEnvConfig(task=",".join(domains()), obs_type="state")
+@pytest.mark.parametrize("domain", list(domains()))
+def test_create_envs_gives_one_vector_env_per_task_with_its_instruction(domain):
+    """One domain at a time: with obs_type=state a list of domains whose environment states differ in
+    size is refused (see the next test)."""
+    cfg = JuicerTabletopEnvConfig(task=domain, obs_type="state")
     envs = cfg.create_envs(n_envs=2)
     try:
-        assert list(envs) == list(domains())
-        for domain, by_index in envs.items():
-            assert sorted(by_index) == list(range(len(domains()[domain])))
-            for index, vec in by_index.items():
-                task = domains()[domain][index]
-                assert vec.num_envs == 2
-                assert vec.call("task_description") == (get_task_class(task).instruction,) * 2
-                assert vec.call("_max_episode_steps")[0] == cfg.max_steps_of(task)
+        assert list(envs) == [domain]
+        by_index = envs[domain]
+        assert sorted(by_index) == list(range(len(domains()[domain])))
+        for index, vec in by_index.items():
+            task = domains()[domain][index]
+            assert vec.num_envs == 2
+            assert vec.call("task_description") == (get_task_class(task).instruction,) * 2
+            assert vec.call("_max_episode_steps")[0] == cfg.max_steps_of(task)
     finally:
-        for by_index in envs.values():
-            for vec in by_index.values():
-                vec.close()
+        for vec in envs[domain].values():
+            vec.close()
+
+
+def test_domains_with_different_environment_states_are_refused_together_in_state_mode():
+    with pytest.raises(ValueError, match="run one domain at a time"):
+        JuicerTabletopEnvConfig(task="balance,mailbox", obs_type="state")
+    assert (
+        JuicerTabletopEnvConfig(task="balance,mailbox", obs_type="pixels_agent_pos").task_names()[-1]
+        == "mailbox"
+    )
 
 
 @pytest.mark.parametrize("task", [t for t, c in TASKS.items() if c.family == "tabletop"][:1])
