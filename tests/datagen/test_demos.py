@@ -19,7 +19,7 @@ def _robot_clearance(env, part: str) -> float:
     return min(
         mujoco.mj_geomDistance(env.model, env.data, int(r), int(g), 0.05, fromto)
         for r in np.flatnonzero(env.robot_geoms)
-        for g in env._part_geoms[part]
+        for g in np.flatnonzero(env.model.geom_bodyid == env.model.body(f"part/{part}").id)
     )
 
 

@@ -8,10 +8,11 @@ from gymnasium.utils.env_checker import check_env
 
 import lerobot_juicer.envs  # noqa: F401  (registers the gym ids)
 from lerobot_juicer.envs.env import JuicerEnv
-from lerobot_juicer.envs.registration import register_gym_envs
+from lerobot_juicer.envs.registration import gym_id, register_gym_envs
 from lerobot_juicer.envs.robot_catalog import ROBOTS
-from lerobot_juicer.envs.tasks import tasks_of
+from lerobot_juicer.envs.tasks import TASKS, get_task_class, tasks_of
 from lerobot_juicer.envs.tasks.base import PART_PREFIX
+from lerobot_juicer.envs.tasks.tabletop import domains
 
 SMALL = (64, 64)
 
@@ -21,7 +22,15 @@ def make(task="peg_in_hole", robot="so100", **kw):
     return JuicerEnv(task=task, robot=robot, **kw)
 
 
-@pytest.mark.parametrize("env_id", register_gym_envs())
+# Every assembly task and one task per tabletop domain (a domain's tasks share one class and scene).
+CHECKED_TASKS = tasks_of("assembly") + [tasks[0] for tasks in domains().values()]
+
+
+def test_every_registered_task_has_a_gym_id():
+    assert set(register_gym_envs()) == {gym_id(get_task_class(t).gym_name) for t in TASKS}
+
+
+@pytest.mark.parametrize("env_id", [gym_id(get_task_class(t).gym_name) for t in CHECKED_TASKS])
 def test_check_env_on_every_registered_id(env_id):
     env = gym.make(env_id, image_size=SMALL, disable_env_checker=True)
     check_env(env.unwrapped, skip_render_check=False)

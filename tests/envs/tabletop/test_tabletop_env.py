@@ -3,14 +3,12 @@ rewards that say something, exact replay, and the env core shared with the assem
 
 from __future__ import annotations
 
-import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig, JuicerTabletopEnvConfig
 from lerobot_juicer.envs.env import JuicerEnv
-from lerobot_juicer.envs.tasks import TASKS, get_task_class
+from lerobot_juicer.envs.tasks import get_task_class
 from lerobot_juicer.envs.tasks.tabletop import domains
 
 SCALINGUP_DOMAINS = ("balance", "catapult", "transport", "mailbox", "drawer")
@@ -64,12 +62,6 @@ def test_domains_with_different_environment_states_are_refused_together_in_state
         JuicerTabletopEnvConfig(task="balance,mailbox", obs_type="pixels_agent_pos").task_names()[-1]
         == "mailbox"
     )
-
-
-@pytest.mark.parametrize("task", [t for t, c in TASKS.items() if c.family == "tabletop"][:1])
-def test_check_env_passes(task):
-    env = gym.make(f"juicer/{get_task_class(task).gym_name}-v0", obs_type="state", robot="so100")
-    check_env(env.unwrapped, skip_render_check=True)
 
 
 def _settled(task: str, robot: str = "so100", seed: int = 0) -> JuicerEnv:
