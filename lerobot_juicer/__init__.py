@@ -4,6 +4,9 @@ __version__ = "0.1.0"
 
 
 def register_all() -> None:
-    """Register every policy and env type we ship with LeRobot's registries (idempotent)."""
+    """Register every policy, env, robot and teleoperator type we ship with LeRobot's registries
+    (idempotent)."""
     from lerobot_juicer.envs import configs as _env_configs  # noqa: F401
     from lerobot_juicer.policies.juicer_dp import configuration_juicer_dp as _policy_config  # noqa: F401
+    from lerobot_juicer.robots.juicer_sim import config_juicer_sim as _robot_config  # noqa: F401
+    from lerobot_juicer.teleoperators.juicer_script import config_juicer_script as _teleop_config  # noqa: F401

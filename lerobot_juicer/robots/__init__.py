@@ -1,0 +1,1 @@
+"""LeRobot robot types of this plugin: the simulator as a follower arm (`--robot.type=juicer_sim`)."""

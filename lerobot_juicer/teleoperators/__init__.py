@@ -1,0 +1,1 @@
+"""LeRobot teleoperator types of this plugin: `--teleop.type=juicer_script` (a replayed script)."""
