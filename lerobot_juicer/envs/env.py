@@ -112,6 +112,7 @@ class JuicerEnv(gym.Env):
 
         self.mj_spec = build_scene(self.robot, self.task_impl, self.options)
         self.model = self.mj_spec.compile()
+        self.task_impl.bind(self.model)
         self.data = mujoco.MjData(self.model)
         if isinstance(domain_randomization, dict):
             domain_randomization = DomainRandomization(**domain_randomization)

@@ -138,6 +138,10 @@ class Task:
     def build(self, spec: mujoco.MjSpec, robot: RobotSpec) -> None:
         raise NotImplementedError
 
+    def bind(self, model: mujoco.MjModel) -> None:
+        """Called once with the compiled scene, before the first reset: a task that switches model fields
+        per episode (transport's toy) keeps the model here."""
+
     def table(self, robot: RobotSpec) -> TableSpec | None:
         return None
 

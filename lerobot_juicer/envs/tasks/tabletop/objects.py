@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from lerobot_juicer.envs.tasks.base import PART_PREFIX
 
 if TYPE_CHECKING:
@@ -58,6 +60,9 @@ def _add_joint(body, name, kind, axis, limits, dynamics) -> mujoco.MjsJoint:
     joint = body.add_joint(name=PART_PREFIX + name, type=kind, axis=list(axis), range=list(limits))
     joint.limited = 1
     for key, value in dynamics.items():
+        current = getattr(joint, key)
+        if np.ndim(current) and not np.ndim(value):  # stiffness, damping: polynomial coefficients
+            value = [value] + [0.0] * (len(current) - 1)
         setattr(joint, key, value)
     return joint
 
