@@ -61,8 +61,9 @@ def _add_joint(body, name, kind, axis, limits, dynamics) -> mujoco.MjsJoint:
     joint.limited = 1
     for key, value in dynamics.items():
         current = getattr(joint, key)
-        # MjSpec holds damping and stiffness as 3-vectors; the first entry is the linear one MJCF sets.
-        setattr(joint, key, [value] + [0.0] * (len(current) - 1) if hasattr(current, "__len__") else value)
+        if np.ndim(current) and not np.ndim(value):  # stiffness, damping: polynomial coefficients
+            value = [value] + [0.0] * (len(current) - 1)
+        setattr(joint, key, value)
     return joint
 
 
