@@ -2,7 +2,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from lerobot_juicer.envs.robots import GRIPPER_JOINT, ROBOT_PREFIX, GripperKind
+from lerobot_juicer.envs.naming import ROBOT_PREFIX
+from lerobot_juicer.envs.robots import GRIPPER_JOINT, GripperKind
 
 
 def measure_jaw_opening(env) -> float:

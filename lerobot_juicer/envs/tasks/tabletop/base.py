@@ -31,6 +31,8 @@ TABLE_HALF_EXTENT = (0.45, 1.1)
 TABLE_CENTER = (0.3, 0.0)
 TABLE_THICKNESS = 0.05
 FLOOR_DEPTH = 0.35
+# The front camera, in our frame at scale 1 (see `TabletopTask.front_camera`).
+FRONT_EYE, FRONT_TARGET, FRONT_FOVY = (1.5, 0.22, 1.3), (0.22, 0.22, 0.0), 52.0
 # A free object whose origin is this far below the table top has fallen off.
 DROP_DEPTH = 0.05
 
@@ -88,11 +90,12 @@ class TabletopTask(Task):
         )
 
     def front_camera(self, robot: RobotSpec) -> CameraPose:
-        """ScalingUp's `front` view: from across the table, looking back at the arm, fovy 42.5°."""
+        """ScalingUp's `front` view direction (from across the table, looking back at the arm), set back
+        and widened so that a square image holds the whole layout, the cabinet beside the arm included."""
         s = layout_scale(robot)
-        eye = source_point((1.4, 0.0, 0.8), s)
-        forward = np.array([-0.8, 0.0, -0.4]) / np.linalg.norm([0.8, 0.0, 0.4])
-        return CameraPose(eye=tuple(eye), target=tuple(eye + s * forward), fovy=42.5)
+        return CameraPose(
+            eye=tuple(s * np.array(FRONT_EYE)), target=tuple(s * np.array(FRONT_TARGET)), fovy=FRONT_FOVY
+        )
 
     # ------------------------------------------------------------- judging
     def conditions(self, state: EnvState) -> list[bool]:
