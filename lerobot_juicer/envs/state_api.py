@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
@@ -71,10 +72,31 @@ class LinkState:
     position: np.ndarray
     quaternion: np.ndarray  # w, x, y, z
     rotation: np.ndarray  # 3x3, the same orientation
-    velocity: np.ndarray  # linear (world, at the body origin), then angular (world)
-    contacts: tuple[Contact, ...]
-    aabb: tuple[np.ndarray, np.ndarray]
-    local_aabb: tuple[np.ndarray, np.ndarray]  # the same geoms' box in this body's frame
+    _table: _ContactTable = field(repr=False)
+    _kinematics: _Kinematics = field(repr=False)
+    _index: int = field(repr=False)
+
+    @cached_property
+    def velocity(self) -> np.ndarray:
+        """Linear (world, at the body origin), then angular (world)."""
+        return self._kinematics.velocities[self._index]
+
+    @cached_property
+    def aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) of the world axis-aligned box around this body's own geoms."""
+        lo, hi, _, _ = self._kinematics.boxes
+        return lo[self._index], hi[self._index]
+
+    @cached_property
+    def local_aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        """The same geoms' box in this body's frame."""
+        _, _, lo, hi = self._kinematics.boxes
+        return lo[self._index], hi[self._index]
+
+    @cached_property
+    def contacts(self) -> tuple[Contact, ...]:
+        """This link's active contacts at the snapshot's instant, normals pointing away from it."""
+        return self._table.of_link(self._index)
 
 
 @dataclass(frozen=True, eq=False)
@@ -271,7 +293,9 @@ def _mask(mask: np.ndarray, model: mujoco.MjModel, what: str) -> np.ndarray:
     return mask
 
 
-def _boxes(model: mujoco.MjModel, data: mujoco.MjData, index: SceneIndex) -> tuple[np.ndarray, ...]:
+def _boxes(
+    model: mujoco.MjModel, data: mujoco.MjData | _Kinematics, index: SceneIndex
+) -> tuple[np.ndarray, ...]:
     """(lo, hi) per link around its own geoms, in world axes and in its body frame (no geoms: its origin)."""
     bodies = index.link_bodies
     lo, local_lo = data.xpos[bodies].copy(), np.zeros((len(bodies), 3))
@@ -291,7 +315,7 @@ def _boxes(model: mujoco.MjModel, data: mujoco.MjData, index: SceneIndex) -> tup
     return lo, hi, local_lo, local_hi
 
 
-def _velocities(model: mujoco.MjModel, data: mujoco.MjData, index: SceneIndex) -> np.ndarray:
+def _velocities(model: mujoco.MjModel, data: mujoco.MjData | _Kinematics, index: SceneIndex) -> np.ndarray:
     """(linear at the body origin, angular), world axes, from the com-based `cvel`."""
     bodies = index.link_bodies
     cvel = data.cvel[bodies]
@@ -301,34 +325,69 @@ def _velocities(model: mujoco.MjModel, data: mujoco.MjData, index: SceneIndex) -
     return np.hstack([cvel[:, 3:] + cross, w])
 
 
-def _contacts(
-    data: mujoco.MjData, index: SceneIndex, robot: np.ndarray, gripper: np.ndarray
-) -> tuple[list[list[Contact]], set[str]]:
-    """Active contacts per link index, and the free objects that a gripper geom touches."""
-    per_link: list[list[Contact]] = [[] for _ in index.links]
-    touched: set[str] = set()
-    con = data.contact
-    geoms = con.geom
-    sides = index.geom_link[geoms]
-    keep = np.flatnonzero((con.exclude == 0) & (sides.max(axis=1) >= 0) & (geoms.min(axis=1) >= 0))
-    geoms, sides, positions = geoms[keep].tolist(), sides[keep].tolist(), con.pos[keep]
-    normals = np.stack([con.frame[keep, :3], -con.frame[keep, :3]], axis=1)  # as seen from geom1, geom2
-    for array in (positions, normals):
-        array.flags.writeable = False
-    links = index.links
-    for c, ((g1, g2), (l1, l2)) in enumerate(zip(geoms, sides, strict=True)):
-        for side, link, other_geom, other in ((0, l1, g2, l2), (1, l2, g1, l1)):
-            if link < 0:
-                continue
-            if other >= 0:
-                label = links[other].object, links[other].name
-            else:
-                label = (ROBOT, index.geom_robot_link[other_geom]) if robot[other_geom] else (WORLD, WORLD)
-            contact = Contact(links[link].name, label[1], label[0], positions[c], normals[c, side])
-            per_link[link].append(contact)
-            if gripper[other_geom] and index.free_object_geom[g1 if side == 0 else g2]:
-                touched.add(links[link].object)
-    return per_link, touched
+class _Kinematics:
+    """The frames a snapshot was taken at (copied), with boxes and velocities computed on first use."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, index: SceneIndex):
+        self.model, self.index = model, index
+        self.xpos, self.xmat = data.xpos.copy(), data.xmat.copy()
+        self.geom_xpos, self.geom_xmat = data.geom_xpos.copy(), data.geom_xmat.copy()
+        self.cvel, self.subtree_com = data.cvel.copy(), data.subtree_com.copy()
+
+    @cached_property
+    def boxes(self) -> tuple[np.ndarray, ...]:
+        arrays = _boxes(self.model, self, self.index)
+        for array in arrays:
+            array.flags.writeable = False
+        return arrays
+
+    @cached_property
+    def velocities(self) -> np.ndarray:
+        velocity = _velocities(self.model, self, self.index)
+        velocity.flags.writeable = False
+        return velocity
+
+
+class _ContactTable:
+    """A snapshot's active contacts as arrays; `Contact` objects are made per link on first use, so a
+    check that reads two links does not pay for every contact in the scene."""
+
+    def __init__(self, data: mujoco.MjData, index: SceneIndex, robot: np.ndarray):
+        con = data.contact
+        geoms = con.geom
+        sides = index.geom_link[geoms]
+        keep = np.flatnonzero((con.exclude == 0) & (sides.max(axis=1) >= 0) & (geoms.min(axis=1) >= 0))
+        self.geoms, self.sides = geoms[keep], sides[keep]
+        self.positions, self.normals = con.pos[keep], con.frame[keep, :3]  # normals as seen from geom1
+        for array in (self.positions, self.normals):
+            array.flags.writeable = False
+        self.index, self.robot = index, robot
+
+    def touched(self, gripper: np.ndarray) -> set[str]:
+        """Free objects that a gripper geom touches."""
+        links, free = self.index.links, self.index.free_object_geom
+        out = set()
+        for col, other in ((0, 1), (1, 0)):
+            rows = (self.sides[:, col] >= 0) & gripper[self.geoms[:, other]] & free[self.geoms[:, col]]
+            out.update(links[i].object for i in self.sides[rows, col].tolist())
+        return out
+
+    def of_link(self, link: int) -> tuple[Contact, ...]:
+        links, index = self.index.links, self.index
+        out = []
+        for col, other_col, sign in ((0, 1, 1.0), (1, 0, -1.0)):
+            for row in np.flatnonzero(self.sides[:, col] == link).tolist():
+                other, other_geom = int(self.sides[row, other_col]), int(self.geoms[row, other_col])
+                if other >= 0:
+                    obj, name = links[other].object, links[other].name
+                elif self.robot[other_geom]:
+                    obj, name = ROBOT, index.geom_robot_link[other_geom]
+                else:
+                    obj, name = WORLD, WORLD
+                normal = self.normals[row] if sign > 0 else -self.normals[row]
+                normal.flags.writeable = False
+                out.append(Contact(links[link].name, name, obj, self.positions[row], normal))
+        return tuple(out)
 
 
 def _joint_states(data: mujoco.MjData, index: SceneIndex) -> dict[str, dict[str, JointState]]:
@@ -366,24 +425,25 @@ def snapshot(
     robot = _mask(robot_geoms, model, "robot_geoms") | index.named_robot_geoms
     if not 0 <= ee_site < model.nsite:
         raise ValueError(f"ee_site must be a site id in 0..{model.nsite - 1}, got {ee_site}")
-    lo, hi, local_lo, local_hi = _boxes(model, data, index)
-    velocity = _velocities(model, data, index)
+    kinematics = _Kinematics(model, data, index)
     bodies = index.link_bodies
     pos, quat, mat = data.xpos[bodies], data.xquat[bodies], data.xmat[bodies].reshape(-1, 3, 3)
-    for array in (lo, hi, local_lo, local_hi, pos, quat, mat, velocity):
+    for array in (pos, quat, mat):
         array.flags.writeable = False
-    contacts, touched = _contacts(data, index, robot, gripper)
+    table = _ContactTable(data, index, robot)
+    touched = table.touched(gripper) if gripper_closed else set()
     joints = _joint_states(data, index)
     objects = {}
     for obj, members in index.objects.items():
         links = {}
         for i in members:
-            ref, boxes = index.links[i], ((lo[i], hi[i]), (local_lo[i], local_hi[i]))
-            pose = (pos[i], quat[i], mat[i], velocity[i])
-            links[ref.name] = LinkState(ref.name, obj, ref.body, *pose, tuple(contacts[i]), *boxes)
+            ref = index.links[i]
+            links[ref.name] = LinkState(
+                ref.name, obj, ref.body, pos[i], quat[i], mat[i], table, kinematics, i
+            )
         objects[obj] = ObjectState(obj, links, joints[obj])
     ee = (data.site_xpos[ee_site].copy(), data.site_xmat[ee_site].reshape(3, 3).copy())
-    grasped = frozenset(touched) if gripper_closed else frozenset()
+    grasped = frozenset(touched)
     return EnvState(objects, *ee, bool(gripper_closed), grasped, float(data.time), index)
 
 
