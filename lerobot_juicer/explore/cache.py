@@ -63,6 +63,8 @@ class ResponseCache:
             entry = None
         except (OSError, ValueError) as error:
             raise LLMError(f"unreadable LLM cache entry {path}: {error}; delete it to ask again") from None
+        if entry is not None and not (isinstance(entry, dict) and "reply" in entry):
+            raise LLMError(f"unreadable LLM cache entry {path}: no reply in it; delete it to ask again")
         if entry is not None and entry.get("request") != request:
             raise LLMError(f"LLM cache entry {path} holds another request than its key says; delete it")
         with self._lock:
