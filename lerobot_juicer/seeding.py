@@ -14,6 +14,9 @@ import numpy as np
 
 # Purposes in use: a new one only needs a new name.
 DOMAIN_RANDOMIZATION = "domain_randomization"
+EXPLORE_GRASP = "explore_grasp"  # grasp candidates and pre-grasp distances of exploration skills
+EXPLORE_PLACE = "explore_place"  # placement points, heights, yaws and pre-place distances
+EXPLORE_MOTION = "explore_motion"  # motion-planner seeds and press orientations
 
 
 def purpose_seed(seed: int, purpose: str) -> np.random.SeedSequence:

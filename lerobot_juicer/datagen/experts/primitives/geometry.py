@@ -1,8 +1,9 @@
-"""Part geometry as trimesh meshes, rebuilt from the MuJoCo geoms of a part's body.
+"""Part and link geometry as trimesh meshes, rebuilt from the MuJoCo geoms of a body.
 
-Grasp sampling needs surfaces with normals and ray casts (antipodal checks, object thickness); the
-tasks build their parts from boxes and cylinders, so the mesh is exact and stays in sync with
-whatever geometry a task declares — no separate mesh files.
+Grasp sampling needs surfaces with normals and ray casts (antipodal checks, object thickness), and
+placement needs a link's upward-facing surfaces; the tasks build their objects from primitives, so
+the mesh is exact and stays in sync with whatever geometry a task declares (and with model fields a
+task edits per episode) — no separate mesh files.
 """
 
 from __future__ import annotations
@@ -28,31 +29,57 @@ def _cylinder(size: np.ndarray) -> trimesh.Trimesh:
     return trimesh.creation.cylinder(radius=size[0], height=2.0 * size[1], sections=CYLINDER_SECTIONS)
 
 
-# MuJoCo geom type → mesh builder in the geom frame; parts use only these primitives.
+def _capsule(size: np.ndarray) -> trimesh.Trimesh:
+    # MuJoCo's size is (radius, half-length of the cylindrical part); trimesh's height is that part's length.
+    return trimesh.creation.capsule(height=2.0 * size[1], radius=size[0], count=[16, 16])
+
+
+def _ellipsoid(size: np.ndarray) -> trimesh.Trimesh:
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    mesh.apply_scale(size[:3])
+    return mesh
+
+
+def _sphere(size: np.ndarray) -> trimesh.Trimesh:
+    return trimesh.creation.icosphere(subdivisions=2, radius=size[0])
+
+
+# MuJoCo geom type → mesh builder in the geom frame; objects use only these primitives.
 GEOM_MESHES: dict[int, Callable[[np.ndarray], trimesh.Trimesh]] = {
     int(mujoco.mjtGeom.mjGEOM_BOX): _box,
     int(mujoco.mjtGeom.mjGEOM_CYLINDER): _cylinder,
+    int(mujoco.mjtGeom.mjGEOM_CAPSULE): _capsule,
+    int(mujoco.mjtGeom.mjGEOM_ELLIPSOID): _ellipsoid,
+    int(mujoco.mjtGeom.mjGEOM_SPHERE): _sphere,
 }
 
 
-def part_mesh(model: mujoco.MjModel, part: str) -> trimesh.Trimesh:
-    """The part's geoms as one mesh in the part's body frame.
+def body_mesh(model: mujoco.MjModel, body: int, colliding_only: bool = False) -> trimesh.Trimesh:
+    """The body's own geoms (not its children's) as one mesh in the body frame; `colliding_only` leaves
+    out visual geoms (those with contype and conaffinity 0).
 
     Raises:
-        ValueError: the part has a geom type without a mesh builder (add one to `GEOM_MESHES`).
+        ValueError: a geom type has no mesh builder (add one to `GEOM_MESHES`), or there is no geom.
     """
-    body = model.body(PART_PREFIX + part).id
+    name = model.body(body).name
     meshes = []
     for g in np.flatnonzero(model.geom_bodyid == body):
+        if colliding_only and model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0:
+            continue
         build = GEOM_MESHES.get(int(model.geom_type[g]))
         if build is None:
-            raise ValueError(f"part {part!r}: geom {g} has type {model.geom_type[g]} with no mesh builder")
+            raise ValueError(f"body {name!r}: geom {g} has type {model.geom_type[g]} with no mesh builder")
         mesh = build(model.geom_size[g])
         mesh.apply_transform(pose_from_quat(model.geom_pos[g], model.geom_quat[g]))
         meshes.append(mesh)
     if not meshes:
-        raise ValueError(f"part {part!r} has no geoms")
+        raise ValueError(f"body {name!r} has no {'colliding ' if colliding_only else ''}geoms")
     return trimesh.util.concatenate(meshes)
+
+
+def part_mesh(model: mujoco.MjModel, part: str) -> trimesh.Trimesh:
+    """The part's geoms as one mesh in the part's body frame (see `body_mesh`)."""
+    return body_mesh(model, model.body(PART_PREFIX + part).id)
 
 
 @dataclass(frozen=True)
@@ -67,6 +94,24 @@ def sample_surface(mesh: trimesh.Trimesh, count: int, rng: np.random.Generator) 
     """Area-uniform surface samples, reproducible through `rng` (trimesh draws from it directly)."""
     points, faces = trimesh.sample.sample_surface(mesh, count, seed=rng)
     return SurfaceSamples(np.asarray(points), np.asarray(mesh.face_normals[faces]))
+
+
+def upward_samples(
+    mesh: trimesh.Trimesh,
+    world_from_body: np.ndarray,
+    count: int,
+    rng: np.random.Generator,
+    min_normal_z: float,
+) -> SurfaceSamples:
+    """World-frame surface samples of a body whose outward normal points up (normal_z >= `min_normal_z`):
+    where something can be set down on it. `count` samples are drawn over the whole surface and the
+    upward ones kept, so their number is random and may be 0."""
+    samples = sample_surface(mesh, count, rng)
+    rot = world_from_body[:3, :3]
+    points = samples.points @ rot.T + world_from_body[:3, 3]
+    normals = samples.normals @ rot.T
+    up = normals[:, 2] >= min_normal_z
+    return SurfaceSamples(points[up], normals[up])
 
 
 class RayCaster:

@@ -177,6 +177,17 @@ def gripper_opening(robot: RobotSpec, real: float) -> float:
     return float(robot.to_sim(q)[-1])
 
 
+def open_gap(robot: RobotSpec, real: float) -> float:
+    """Distance (m) between the finger pads at the tcp for a real-unit gripper command: the widest part
+    the open gripper straddles. A jaw swings about its root, so its gap at the tcp (0.6 of the finger
+    length out) grows with the sine of its angle, up to a right angle."""
+    g = robot.gripper
+    q = gripper_opening(robot, real)
+    if g.kind is GripperKind.PARALLEL:
+        return g.closed_gap + 2.0 * q
+    return g.closed_gap + 0.6 * g.finger_length * float(np.sin(np.clip(q, 0.0, np.pi / 2)))
+
+
 @dataclass(frozen=True)
 class FeasibleGrasp:
     """A grasp with the arm configurations that realise it in the current scene."""
@@ -194,13 +205,16 @@ def feasible_grasps(
     seeds: list[np.ndarray],
     cfg: GraspConfig,
     limit: int,
+    g_open: float | None = None,
 ) -> list[FeasibleGrasp]:
     """The first `limit` candidates that IK reaches (grasp and pre-grasp) without collisions.
 
     At the grasp pose the open fingers may touch the part (the fixed jaw rests against it); at the
-    pre-grasp pose nothing may touch.
+    pre-grasp pose nothing may touch. `g_open` is the opening (sim units) the hand approaches with,
+    default `GRIPPER_OPEN`'s.
     """
-    g_open = gripper_opening(ik.robot, GRIPPER_OPEN[ik.robot.gripper.kind])
+    if g_open is None:
+        g_open = gripper_opening(ik.robot, GRIPPER_OPEN[ik.robot.gripper.kind])
     out = []
     for grasp in candidates:
         if -grasp.tcp_target(world_from_part)[2, 2] < np.cos(cfg.max_from_down):

@@ -69,9 +69,14 @@ class CartesianConfig:
 
 
 def follow_poses(
-    ik: EndEffectorIK, q_start: np.ndarray, poses: list[np.ndarray], cfg: CartesianConfig
+    ik: EndEffectorIK,
+    q_start: np.ndarray,
+    poses: list[np.ndarray],
+    cfg: CartesianConfig,
+    truncate: bool = False,
 ) -> np.ndarray:
-    """Arm joints tracking a dense pose sequence, each IK seeded by the previous answer.
+    """Arm joints tracking a dense pose sequence, each IK seeded by the previous answer; with
+    `truncate`, the joints up to the first pose that fails (possibly none) instead of an error.
 
     Raises:
         PlanningFailed: a pose is unreachable or the IK solution jumps (a different arm branch).
@@ -80,8 +85,12 @@ def follow_poses(
     for k, pose in enumerate(poses):
         nxt = ik.reach(pose, [q])
         if nxt is None:
+            if truncate:
+                break
             raise PlanningFailed(f"Cartesian segment unreachable at step {k}/{len(poses)}")
         if np.max(np.abs(nxt - q)) > cfg.max_joint_step:
+            if truncate:
+                break
             raise PlanningFailed(f"Cartesian segment jumps {np.max(np.abs(nxt - q)):.2f} rad at step {k}")
         out.append(nxt)
         q = nxt
@@ -107,11 +116,13 @@ def cartesian_segment(
     goal: np.ndarray,
     cfg: CartesianConfig,
     start: np.ndarray | None = None,
+    truncate: bool = False,
 ) -> np.ndarray:
-    """Joints along the straight line from the tcp pose at `q_start` (or `start`) to `goal`."""
+    """Joints along the straight line from the tcp pose at `q_start` (or `start`) to `goal`
+    (`truncate`: as far along it as the arm gets, see `follow_poses`)."""
     start = ik.pose(q_start) if start is None else start
     fractions = smoothstep(segment_steps(start, goal, cfg))
-    return follow_poses(ik, q_start, interpolate_poses(start, goal, fractions), cfg)
+    return follow_poses(ik, q_start, interpolate_poses(start, goal, fractions), cfg, truncate)
 
 
 # ---------------------------------------------------------------- articulated motions
@@ -159,9 +170,14 @@ def joint_motion_poses(start: np.ndarray, motion: JointMotion, n: int) -> list[n
 
 
 def joint_motion_segment(
-    ik: EndEffectorIK, q_start: np.ndarray, motion: JointMotion, cfg: CartesianConfig
+    ik: EndEffectorIK,
+    q_start: np.ndarray,
+    motion: JointMotion,
+    cfg: CartesianConfig,
+    truncate: bool = False,
 ) -> np.ndarray:
-    """Arm joints that turn/slide a grasped handle through `motion`, paced like Cartesian segments."""
+    """Arm joints that turn/slide a grasped handle through `motion`, paced like Cartesian segments
+    (`truncate`: up to the first unreachable pose, as ScalingUp's joint actions stop there)."""
     start = ik.pose(q_start)
     end = joint_motion_poses(start, motion, 1)[-1]
     arc = abs(motion.amount) * (
@@ -172,7 +188,7 @@ def joint_motion_segment(
     dp, dr = pose_distance(start, end)
     duration = 1.5 * max(max(arc, dp) / cfg.linear_speed, dr / cfg.angular_speed)
     n = max(2, int(np.ceil(duration * cfg.fps)))
-    return follow_poses(ik, q_start, joint_motion_poses(start, motion, n), cfg)
+    return follow_poses(ik, q_start, joint_motion_poses(start, motion, n), cfg, truncate)
 
 
 # ---------------------------------------------------------------- gripper and timing
