@@ -47,8 +47,8 @@ if TYPE_CHECKING:
 class ExploreConfig:
     """Settings of the exploration skills (ScalingUp's constants where it has them)."""
 
-    # 500 surface samples per attempt, each with its own approach yaw and depth.
-    grasp: GraspConfig = GraspConfig(n_points=500, yaws_per_point=1, max_tilt=np.deg2rad(30.0))
+    # 500 surface samples per attempt, each with 4 approach yaws (and its own tilt and depth).
+    grasp: GraspConfig = GraspConfig(n_points=500, yaws_per_point=4, max_tilt=np.deg2rad(30.0))
     # Handles, lids and flags are often grasped from the side: approaches up to this far from straight down.
     articulated_max_from_down: float = np.deg2rad(100.0)
     pregrasp: tuple[float, float] = (0.1, 0.2)  # m back along the approach; picks lift back by as much

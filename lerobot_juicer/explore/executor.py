@@ -125,6 +125,8 @@ class Executor:
                 before = ctl.frame_index
                 completed = self._try(body, seg)
                 seg.success = check(init, self.ctx.state()) if check is not None else completed
+                if completed and not seg.success and len(seg.reasons) < MAX_REASONS:
+                    seg.reasons.append("its check does not hold")
                 if seg.success or attempt == limit:
                     break
                 recover(self.ctx)

@@ -21,7 +21,7 @@ find a grasp, a placement or a path raises `SkillFailed` before it moves.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -32,6 +32,7 @@ from lerobot_juicer.datagen.experts.primitives.grasp import feasible_grasps, gra
 from lerobot_juicer.datagen.experts.primitives.motions import (
     JointMotion,
     joint_motion_segment,
+    joint_motion_steps,
     project_reachable,
 )
 from lerobot_juicer.datagen.experts.primitives.planner import time_parametrize
@@ -241,10 +242,26 @@ def move_joint(ctx: SkillContext, link: str, toward_max: bool) -> None:
         raise SkillFailed(f"the {link} has no revolute or prismatic joint")
     amount = (joint.high if toward_max else joint.low) - joint.value
     if abs(amount) > 1e-3 * (joint.high - joint.low):
-        motion = JointMotion(joint.kind, tuple(joint.axis), float(amount), tuple(joint.position))
-        arm = joint_motion_segment(ctx.ik, ctx.q_now()[:-1], motion, ctx.line, truncate=True)
-        ctx.play(arm, ctx.g_closed)
+        ctx.play(
+            _joint_path(
+                ctx, JointMotion(joint.kind, tuple(joint.axis), float(amount), tuple(joint.position))
+            ),
+            ctx.g_closed,
+        )
     release(ctx)
+
+
+def _joint_path(ctx: SkillContext, motion: JointMotion) -> np.ndarray:
+    """The longest reachable part of the motion: a hinge's with the hand turning along, or, when the arm
+    cannot turn that far (a 5-DoF wrist at its limit), with the handle rolling in the fingers."""
+    q_arm, tol = ctx.q_now()[:-1], ctx.config.placement.planar_tol
+    best = joint_motion_segment(ctx.ik, q_arm, motion, ctx.line, truncate=True, planar_tol=tol)
+    full = joint_motion_steps(ctx.ik.pose(q_arm), motion, ctx.line)
+    if motion.kind == "revolute" and len(best) < full:
+        rolled = replace(motion, turn_hand=False)
+        other = joint_motion_segment(ctx.ik, q_arm, rolled, ctx.line, truncate=True, planar_tol=tol)
+        best = other if len(other) > len(best) else best
+    return best
 
 
 def release(ctx: SkillContext) -> None:

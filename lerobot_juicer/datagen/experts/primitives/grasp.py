@@ -14,7 +14,7 @@ import numpy as np
 
 from lerobot_juicer.datagen.experts.primitives.collision import FINGERS, CollisionChecker, CollisionQuery
 from lerobot_juicer.datagen.experts.primitives.geometry import RayCaster, sample_surface
-from lerobot_juicer.datagen.experts.primitives.motions import project_reachable
+from lerobot_juicer.datagen.experts.primitives.motions import out_of_reach, project_reachable
 from lerobot_juicer.envs.ik import EndEffectorIK
 from lerobot_juicer.envs.robots import GripperKind, RobotSpec
 from lerobot_juicer.transforms import invert, make_pose, perpendicular, rotation_about, rotation_angle
@@ -220,6 +220,8 @@ def feasible_grasps(
         if -grasp.tcp_target(world_from_part)[2, 2] < np.cos(cfg.max_from_down):
             continue  # hands come from above the table
         pivot = world_from_part[:3, :3] @ grasp.contact + world_from_part[:3, 3]
+        if out_of_reach(ik.robot, pivot):
+            continue
         target = project_reachable(ik.robot, grasp.tcp_target(world_from_part), pivot, cfg.planar_tol)
         if target is None:
             continue

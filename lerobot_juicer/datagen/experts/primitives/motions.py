@@ -58,6 +58,14 @@ def project_reachable(
     return pose
 
 
+def out_of_reach(robot: RobotSpec, position: np.ndarray) -> bool:
+    """Whether a tcp position is certainly beyond the arm: further from the shoulder's circle than the
+    sum of the link lengths (`RobotSpec.reach`). A cheap test before an IK solve that cannot succeed."""
+    shoulder = np.asarray(robot.joints[1].anchor, float)
+    offset = float(np.hypot(shoulder[0], shoulder[1]))  # the shoulder turns with the base joint
+    return float(np.linalg.norm(np.asarray(position) - [0.0, 0.0, shoulder[2]])) > robot.reach + offset
+
+
 @dataclass(frozen=True)
 class CartesianConfig:
     """Pace of straight-line moves; the control rate matches the env's."""
@@ -138,15 +146,19 @@ class JointMotion:
     axis: tuple[float, float, float]
     amount: float
     origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # Revolute only: the hand turns with the part (a rigid grasp), or keeps its orientation while its
+    # position follows the arc (a handle rolling in the fingers, what ScalingUp's 6-DoF mode does).
+    turn_hand: bool = True
 
 
 def revolute_poses(start: np.ndarray, motion: JointMotion, fractions: np.ndarray) -> list[np.ndarray]:
-    """The grasp pose carried rigidly about the axis: position on an arc, rotation turning with it."""
+    """The grasp pose carried about the axis: position on an arc, rotation turning with it (or not)."""
     origin = np.asarray(motion.origin, float)
     out = []
     for f in fractions:
         rot = rotation_about(np.asarray(motion.axis, float), f * motion.amount)
-        out.append(make_pose(origin + rot @ (start[:3, 3] - origin), rot @ start[:3, :3]))
+        hand = rot @ start[:3, :3] if motion.turn_hand else start[:3, :3]
+        out.append(make_pose(origin + rot @ (start[:3, 3] - origin), hand))
     return out
 
 
@@ -169,16 +181,8 @@ def joint_motion_poses(start: np.ndarray, motion: JointMotion, n: int) -> list[n
     return JOINT_MOTIONS[motion.kind](start, motion, smoothstep(n))
 
 
-def joint_motion_segment(
-    ik: EndEffectorIK,
-    q_start: np.ndarray,
-    motion: JointMotion,
-    cfg: CartesianConfig,
-    truncate: bool = False,
-) -> np.ndarray:
-    """Arm joints that turn/slide a grasped handle through `motion`, paced like Cartesian segments
-    (`truncate`: up to the first unreachable pose, as ScalingUp's joint actions stop there)."""
-    start = ik.pose(q_start)
+def joint_motion_steps(start: np.ndarray, motion: JointMotion, cfg: CartesianConfig) -> int:
+    """Control steps for `motion` from the tcp pose `start`, paced like Cartesian segments."""
     end = joint_motion_poses(start, motion, 1)[-1]
     arc = abs(motion.amount) * (
         np.linalg.norm(np.cross(np.asarray(motion.axis, float), start[:3, 3] - np.asarray(motion.origin)))
@@ -187,8 +191,40 @@ def joint_motion_segment(
     )
     dp, dr = pose_distance(start, end)
     duration = 1.5 * max(max(arc, dp) / cfg.linear_speed, dr / cfg.angular_speed)
-    n = max(2, int(np.ceil(duration * cfg.fps)))
-    return follow_poses(ik, q_start, joint_motion_poses(start, motion, n), cfg, truncate)
+    return max(2, int(np.ceil(duration * cfg.fps)))
+
+
+def in_arm_plane(robot: RobotSpec, poses: list[np.ndarray], max_angle: float) -> list[np.ndarray]:
+    """Each pose turned about its own position into a 5-DoF arm's plane (`project_reachable`), up to
+    the first that is too far out of it; arms with 6+ joints get the poses back."""
+    out = []
+    for pose in poses:
+        turned = project_reachable(robot, pose, pose[:3, 3], max_angle)
+        if turned is None:
+            break
+        out.append(turned)
+    return out
+
+
+def joint_motion_segment(
+    ik: EndEffectorIK,
+    q_start: np.ndarray,
+    motion: JointMotion,
+    cfg: CartesianConfig,
+    truncate: bool = False,
+    planar_tol: float | None = None,
+) -> np.ndarray:
+    """Arm joints that turn/slide a grasped handle through `motion`, paced like Cartesian segments
+    (`truncate`: up to the first unreachable pose, as ScalingUp's joint actions stop there;
+    `planar_tol`: each pose first turned into a 5-DoF arm's plane, see `in_arm_plane`)."""
+    start = ik.pose(q_start)
+    poses = joint_motion_poses(start, motion, joint_motion_steps(start, motion, cfg))
+    if planar_tol is not None:
+        kept = in_arm_plane(ik.robot, poses, planar_tol)
+        if len(kept) < len(poses) and not truncate:
+            raise PlanningFailed(f"joint motion leaves the arm's plane at step {len(kept)}/{len(poses)}")
+        poses = kept
+    return follow_poses(ik, q_start, poses, cfg, truncate)
 
 
 # ---------------------------------------------------------------- gripper and timing

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lerobot_juicer.datagen.experts.primitives.collision import CollisionChecker, CollisionQuery, HeldPart
-from lerobot_juicer.datagen.experts.primitives.motions import project_reachable
+from lerobot_juicer.datagen.experts.primitives.motions import out_of_reach, project_reachable
 from lerobot_juicer.envs.ik import EndEffectorIK
 from lerobot_juicer.transforms import invert, make_pose, rotation_about
 
@@ -76,6 +76,8 @@ def feasible_surface_placements(
         height = rng.uniform(*cfg.height) * scale
         yaw = rng.uniform(-np.pi, np.pi)
         lift = rng.uniform(*cfg.preplace) * scale
+        if out_of_reach(ik.robot, points[i]):
+            continue
         goal = drop_pose(world_from_object, vertices, points[i], height, yaw)
         place = project_reachable(ik.robot, goal @ object_from_tcp, goal[:3, 3], cfg.planar_tol)
         if place is None:

@@ -1,0 +1,118 @@
+"""Exploration skills on the primitives: each action kind moves what it names, recovery frees the hand."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from lerobot_juicer.datagen.experts.primitives.geometry import body_mesh, upward_samples
+from lerobot_juicer.datagen.experts.primitives.grasp import open_gap
+from lerobot_juicer.datagen.experts.primitives.surface_placement import drop_pose
+from lerobot_juicer.envs.robot_catalog import get_robot
+from lerobot_juicer.envs.state_api import check_activated, check_deactivated, check_on_top_of
+from lerobot_juicer.explore.control import EpisodeOver
+from lerobot_juicer.explore.skills import SKILLS, Grasped, recover, steps_for
+from lerobot_juicer.explore.tree import ACTION_KINDS, Action
+from lerobot_juicer.transforms import make_pose, rotation_about
+from tests.explore.conftest import BUTTON_TRAVEL, articulated_env, joint_history, skill_context
+
+
+def _run(ctx, kind: str, **args) -> None:
+    for step in steps_for(Action(kind, args)):
+        step.run(ctx)
+        if step.check is not None:
+            assert step.check(None, ctx.state()), step.description
+
+
+def test_every_action_kind_has_a_skill_and_unknown_kinds_list_the_choices():
+    assert set(SKILLS) == set(ACTION_KINDS)
+    with pytest.raises(ValueError, match="pick_place.*press"):
+        Action("throw", {"link": "toy"})
+    with pytest.raises(ValueError, match="takes arguments pick, place"):
+        Action("pick_place", {"pick": "toy"})
+
+
+def test_open_gap_is_the_distance_between_the_pads_at_the_tcp():
+    assert open_gap(get_robot("panda"), 100.0) == pytest.approx(0.08)
+    so100 = get_robot("so100")
+    assert 0.02 < open_gap(so100, 60.0) < 0.6 * so100.gripper.finger_length
+    assert open_gap(so100, 30.0) < open_gap(so100, 60.0)
+
+
+def test_upward_samples_are_the_top_face_of_a_turned_box():
+    box = trimesh.creation.box(extents=(0.04, 0.06, 0.02))
+    world = make_pose([0.3, 0.1, 0.01], rotation_about([0, 0, 1], 0.7))
+    samples = upward_samples(box, world, 2000, np.random.default_rng(0), 0.95)
+    assert 200 < len(samples.points) < 600  # the top is 0.0024 of the box's 0.0088 m² of surface
+    assert np.allclose(samples.points[:, 2], 0.02) and np.allclose(samples.normals, [0, 0, 1])
+    tilted = make_pose([0, 0, 0], rotation_about([1, 0, 0], 0.5))  # no face within 18° of up
+    assert len(upward_samples(box, tilted, 2000, np.random.default_rng(0), 0.95).points) == 0
+
+
+def test_drop_pose_puts_the_objects_box_bottom_centre_above_the_point():
+    vertices = np.array(trimesh.creation.box(extents=(0.1, 0.02, 0.04)).vertices) + [0.03, 0, 0]
+    start = make_pose([0.5, 0.2, 0.3], rotation_about([1, 1, 0], 0.4))
+    point = np.array([0.4, -0.1, 0.05])
+    goal = drop_pose(start, vertices, point, 0.03, 1.1)
+    world = vertices @ goal[:3, :3].T + goal[:3, 3]
+    lo, hi = world.min(axis=0), world.max(axis=0)
+    assert np.allclose((lo + hi)[:2] / 2, point[:2]) and lo[2] == pytest.approx(0.08)
+    turn = goal[:3, :3] @ start[:3, :3].T  # a turn about the vertical only
+    assert np.allclose(turn[:, 2], [0, 0, 1]) and np.arctan2(turn[1, 0], turn[0, 0]) == pytest.approx(1.1)
+
+
+def test_link_meshes_leave_out_visual_geoms(balance_envs):
+    env = balance_envs["panda"]
+    bus = env.model.body("part/school_bus_toy").id
+    full, colliding = body_mesh(env.model, bus), body_mesh(env.model, bus, colliding_only=True)
+    assert colliding.extents == pytest.approx([0.048, 0.147, 0.057])  # the box, not its wheels
+    assert full.bounds[0][2] < colliding.bounds[0][2]
+
+
+@pytest.mark.parametrize("robot", ["panda", "so100"])
+def test_pick_place_lifts_the_bus_then_sets_it_on_the_block(balance_envs, robot):
+    env = balance_envs[robot]
+    ctx = skill_context(env, 0)
+    z0 = ctx.state().link("school bus toy").position[2]
+    grasp, place = steps_for(Action("pick_place", {"pick": "school bus toy", "place": "red block"}))
+    assert not grasp.check(None, ctx.state())
+    grasp.run(ctx)
+    held = ctx.state()
+    assert grasp.check(None, held) and "school bus toy" in held.grasped
+    assert held.link("school bus toy").position[2] > z0 + 0.05 * ctx.scale
+    with pytest.raises(EpisodeOver, match="success"):  # the env ends the episode once the bus is on
+        place.run(ctx)
+        ctx.hold(2.0)
+    assert check_on_top_of(ctx.state(), "school bus toy", "red block")
+
+
+@pytest.mark.parametrize("robot", ["panda", pytest.param("so100", marks=pytest.mark.slow)])
+def test_open_close_and_press_move_each_joint_to_its_end(robot):
+    env = articulated_env(robot)
+    ctx = skill_context(env, 0)
+    _run(ctx, "open", link="tray handle")
+    assert check_activated(ctx.state(), "tray")
+    _run(ctx, "close", link="tray handle")
+    assert check_deactivated(ctx.state(), "tray")
+    _run(ctx, "open", link="lever handle")  # a hinge: the hand carried along the arc
+    assert check_activated(ctx.state(), "lever")
+    start = ctx.ctl.frame_index
+    _run(ctx, "press", link="button")
+    pressed = joint_history(env, ctx.ctl.frames[start:], "button_box/button_slide")
+    assert pressed.max() > 0.8 * BUTTON_TRAVEL * ctx.scale  # activated while pushed
+    assert check_deactivated(ctx.state(), "button")  # and sprung back once the hand is off
+    times = [f.sim_state[0] for f in ctx.ctl.frames]
+    assert np.all(np.diff(times) > 0)
+
+
+def test_recover_opens_a_hand_closed_on_nothing_and_backs_off_a_hand_touching_something(balance_envs):
+    env = balance_envs["panda"]
+    ctx = skill_context(env, 1)
+    ctx.set_gripper(ctx.g_closed)
+    assert recover(ctx) == "opened the gripper" and ctx.ctl.command()[-1] == pytest.approx(ctx.g_open)
+    assert recover(ctx) == "none needed"
+    steps_for(Action("grasp", {"link": "school bus toy"}))[0].run(ctx)
+    assert Grasped("school bus toy")(None, ctx.state())
+    assert recover(ctx) == "backed off to the home pose"
+    touching, closed = ctx.robot_contacts()
+    assert touching == 0 and not closed
+    assert np.abs(ctx.q_now()[:-1] - ctx.home[:-1]).max() < np.deg2rad(3)
