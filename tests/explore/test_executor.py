@@ -141,3 +141,18 @@ def test_tree_and_executor_reject_malformed_plans(balance_envs):
     ghost = TaskNode("pick the ghost", check, action=Action("grasp", {"link": "ghost"}))
     with pytest.raises(ValueError, match="unknown object or part 'ghost'.*school bus toy"):
         Executor(ctx).run(ghost)
+
+
+@pytest.mark.slow
+def test_explored_episodes_go_through_the_shared_runner(tmp_path):
+    from lerobot_juicer.datagen.dataset.config import DatasetConfig, GenerationConfig
+    from lerobot_juicer.datagen.dataset.generate import generate_for_env
+    from lerobot_juicer.envs.configs import JuicerTabletopEnvConfig
+
+    env_cfg = JuicerTabletopEnvConfig(task="balance", robot="panda", obs_type="state")
+    gen = GenerationConfig(
+        dataset=DatasetConfig(repo_id="local/explored", root=tmp_path / "ds", num_episodes=1)
+    )
+    report = generate_for_env(gen, env_cfg, ExploreProducer(), generator="juicer-explore")
+    assert report.episodes_written == 1 and report.successes == 1
+    assert (tmp_path / "ds" / "meta" / "info.json").is_file()
