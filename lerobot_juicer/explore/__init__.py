@@ -1,5 +1,8 @@
-"""`juicer-explore`: LLM-guided data generation (ScalingUp's explorer): LLM backends with an on-disk
-reply cache, defensive reply parsers, and the sandbox that runs LLM-written success checks."""
+"""`juicer-explore`: ScalingUp's LLM-guided data generation. An LLM (`llm`, replies cached on disk by
+`cache`, parsed defensively by `parsing`) or the hand-written `oracle` builds a task tree (`tree`) with a
+success check at every node (LLM-written checks only through the `sandbox`); the executor (`executor`)
+runs it with verify & retry on the skills (`skills`), which drive the env through the experts' 6-DoF
+primitives."""
 
 from lerobot_juicer.explore.cache import CacheMissError, ResponseCache
 from lerobot_juicer.explore.errors import LLMError, LLMReplyError, LLMUnreachableError

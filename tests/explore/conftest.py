@@ -1,5 +1,6 @@
-"""A scripted OpenAI-compatible HTTP server on 127.0.0.1: real sockets for the real `openai` and
-`huggingface_hub` clients, with replies (status, body, delay) queued by the test."""
+"""Fixtures of the exploration tests: a scripted OpenAI-compatible HTTP server on 127.0.0.1 (real sockets
+for the real `openai` and `huggingface_hub` clients, with replies (status, body, delay) queued by the
+test) and balance envs; the articulated test scene is in `scenes.py`."""
 
 import contextlib
 import json
@@ -8,6 +9,8 @@ import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import pytest
+
+from lerobot_juicer.envs.env import JuicerEnv
 
 
 class ScriptedServer:
@@ -92,3 +95,8 @@ def server():
     scripted = ScriptedServer()
     yield scripted
     scripted.close()
+
+
+@pytest.fixture(scope="module")
+def balance_envs():
+    return {robot: JuicerEnv(task="balance", robot=robot, obs_type="state") for robot in ("panda", "so100")}
