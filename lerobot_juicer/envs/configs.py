@@ -229,8 +229,9 @@ class JuicerAssemblyEnvConfig(JuicerEnvConfig):
 @dataclass
 class JuicerTabletopEnvConfig(JuicerEnvConfig):
     """ScalingUp's language tabletop world. `task` is a domain (balance, catapult, transport, mailbox,
-    drawer) or a comma-separated list of them; `create_envs` returns one vector env per task of each,
-    as LeRobot's LIBERO suites do, so `lerobot-eval` reports success per task."""
+    drawer), a task (`drawer_crayon_box_top`) or a comma-separated list of both; `create_envs` returns one
+    vector env per task, grouped by domain as LeRobot's LIBERO suites do, so `lerobot-eval` reports
+    success per task."""
 
     family: ClassVar[str] = "tabletop"
     task: str | None = "balance"

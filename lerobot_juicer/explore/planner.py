@@ -37,6 +37,7 @@ ARTICULATIONS = ("open", "close", "press")
 # ScalingUp's per-module token budgets and stops (reference §4.3).
 TEXT_TOKENS, SUCCESS_TOKENS = 256, 1024
 TEXT_STOP, SUCCESS_STOP = ["#"], ["# robot task", "\ndef "]
+COUNTS = ("calls", "requests", "transient_retries", "malformed", "cache_hits", "cache_misses")
 
 
 @cache
@@ -150,9 +151,10 @@ class LLMPlanFactory:
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     offline: bool = False
     _planner: LLMPlanner | None = field(default=None, repr=False)
+    _calls: int = field(default=0, repr=False)
 
     def __getstate__(self) -> dict:
-        return {**self.__dict__, "_planner": None}
+        return {**self.__dict__, "_planner": None, "_calls": 0}
 
     def __call__(self, task_name: str, state: EnvState) -> TaskNode:
         from lerobot_juicer.envs.tasks import get_task_class
@@ -160,7 +162,26 @@ class LLMPlanFactory:
 
         if self._planner is None:
             self._planner = LLMPlanner(make_llm(self.llm, self.cache_dir, offline=self.offline), self.planner)
-        return self._planner.plan(get_task_class(task_name).instruction, state)
+        try:
+            return self._planner.plan(get_task_class(task_name).instruction, state)
+        finally:
+            self._calls += self._planner.record.calls
+
+    def counts(self) -> dict[str, int]:
+        """This process's totals (`COUNTS`): planner calls, requests that reached the model, retries of
+        transient errors, malformed replies, cache hits and misses."""
+        if self._planner is None:
+            return dict.fromkeys(COUNTS, 0)
+        llm = self._planner.llm
+        cache = llm.cache
+        return {
+            "calls": self._calls,
+            "requests": llm.stats.requests,
+            "transient_retries": llm.stats.transient_retries,
+            "malformed": llm.stats.malformed,
+            "cache_hits": cache.hits if cache is not None else 0,
+            "cache_misses": cache.misses if cache is not None else 0,
+        }
 
     @property
     def record(self) -> PlanRecord | None:

@@ -11,9 +11,12 @@ from lerobot_juicer.datagen.dataset.config import GenerationReport
 CARD_FILE = "README.md"
 
 
-def card_markdown(generator: str, report: GenerationReport, config: dict[str, Any]) -> str:
+def card_markdown(
+    generator: str, report: GenerationReport, config: dict[str, Any], rows: dict[str, Any] | None = None
+) -> str:
+    """The card's text; `rows` (the generator's own figures) extend its table."""
     env = config.get("env", {})
-    rows = [
+    table = [
         ("generator", generator),
         ("task", env.get("task", "?")),
         ("robot", env.get("robot", "?")),
@@ -24,9 +27,10 @@ def card_markdown(generator: str, report: GenerationReport, config: dict[str, An
         ("frames generated this run", report.frames),
         ("frames/s (this run, all workers)", f"{report.frames_per_s:.1f}"),
         ("seeds", f"episode i tried with seed {config['generation']['seed']} + i (+ 100003 per retry)"),
+        *(rows or {}).items(),
     ]
     lines = [f"# {generator} dataset", "", "Generated with lerobot-juicer.", "", "| | |", "|---|---|"]
-    lines += [f"| {k} | {v} |" for k, v in rows]
+    lines += [f"| {k} | {v} |" for k, v in table]
     if report.failure_reasons:
         lines += ["", "## Rejections and failures", "", "| reason | count |", "|---|---|"]
         lines += [f"| {r} | {n} |" for r, n in sorted(report.failure_reasons.items(), key=lambda kv: -kv[1])]
@@ -34,7 +38,13 @@ def card_markdown(generator: str, report: GenerationReport, config: dict[str, An
     return "\n".join(lines)
 
 
-def write_card(root: Path, generator: str, report: GenerationReport, config: dict[str, Any]) -> str:
-    text = card_markdown(generator, report, config)
+def write_card(
+    root: Path,
+    generator: str,
+    report: GenerationReport,
+    config: dict[str, Any],
+    rows: dict[str, Any] | None = None,
+) -> str:
+    text = card_markdown(generator, report, config, rows)
     (Path(root) / CARD_FILE).write_text(text)
     return text

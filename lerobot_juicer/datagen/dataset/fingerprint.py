@@ -25,6 +25,13 @@ RUN_ONLY_FIELDS = frozenset(
         "dataset.private",
         "dataset.root",  # where the data goes; the work folder sits beside it anyway
         "teleop.port",  # how a leader arm is reached, which can change between sessions
+        # juicer-explore: how the LLM is reached; the replies (cached, keyed by what shapes them) are the same.
+        "offline",
+        "llm_cache",
+        "llm.api_base",
+        "llm.api_key",
+        "llm.timeout_s",
+        "llm.backoff_s",
     }
 )
 FINGERPRINT_FILE = "fingerprint.json"

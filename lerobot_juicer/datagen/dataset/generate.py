@@ -2,7 +2,8 @@
 merge into one LeRobotDataset, the dataset card and the Hub push.
 
 A generator only supplies an `EpisodeProducer` — a picklable callable `(env, seed) -> Episode` — and
-its name; `juicer-demos`, `juicer-augment` and `juicer-harvest` differ in nothing else.
+its name; `juicer-demos`, `juicer-augment` and `juicer-harvest` differ in nothing else. A generator
+that adds to the finished dataset (`juicer-explore`'s sub-task labels) passes a `Finisher`.
 """
 
 from __future__ import annotations
@@ -37,6 +38,11 @@ from lerobot_juicer.datagen.dataset.writer import (
 from lerobot_juicer.datagen.recording.episode import EpisodeProducer, PlanningFailed
 
 logger = logging.getLogger(__name__)
+
+# Called on the merged dataset before it is installed, with the kept episodes' part metadata in episode
+# order (the producer's `Episode.metadata` among it); may rewrite the dataset's files and returns rows
+# for the card's table.
+Finisher = Callable[[Path, list[dict]], dict[str, Any]]
 
 
 @dataclass(frozen=True)
@@ -149,6 +155,7 @@ def generate(
     generator: str,
     card_details: dict[str, Any] | None = None,
     state_size: int | None = None,
+    finish: Finisher | None = None,
 ) -> GenerationReport:
     """Run `producer` for `gen.dataset.num_episodes` episodes; leave one merged dataset at `gen.dataset.local_root()`.
 
@@ -201,7 +208,7 @@ def generate(
             "env": env_kwargs,
             **(card_details or {}),
         }
-        card = _install(gen, work, env_kwargs, generator, report, card_config)
+        card = _install(gen, work, env_kwargs, generator, report, card_config, finish)
     if gen.dataset.push_to_hub:
         report.pushed = push_dataset(work.root, gen.dataset.repo_id, private=gen.dataset.private, card=card)
     logger.info(
@@ -222,16 +229,25 @@ def generate_for_env(
     producer: EpisodeProducer,
     generator: str,
     card_details: dict[str, Any] | None = None,
+    finish: Finisher | None = None,
 ) -> GenerationReport:
-    """`generate` for episodes of the env a `JuicerAssemblyEnvConfig` describes: its generation kwargs,
-    its dataset features (the real follower's schema), its fps and the follower's robot type."""
+    """`generate` for episodes of the env a `JuicerEnvConfig` describes (its first task): its generation
+    kwargs, its dataset features (the real follower's schema), its fps and the follower's robot type."""
     from lerobot_juicer.envs.robot_catalog import get_robot
 
     robot = get_robot(env_cfg.robot)
     robot_type = robot.lerobot_robot_type or robot.name
     features = env_cfg.dataset_features()
     return generate(
-        gen, env_cfg.generation_kwargs(), features, env_cfg.fps, robot_type, producer, generator, card_details
+        gen,
+        env_cfg.generation_kwargs(),
+        features,
+        env_cfg.fps,
+        robot_type,
+        producer,
+        generator,
+        card_details,
+        finish=finish,
     )
 
 
@@ -328,6 +344,7 @@ def _install(
     generator: str,
     report: GenerationReport,
     card_config: dict,
+    finish: Finisher | None = None,
 ) -> str:
     """Merge the parts into the finished dataset and put it at the root; returns its card."""
     # Episode i of the dataset is the one generated for index i, whichever worker made it and whether
@@ -336,7 +353,8 @@ def _install(
     done = work.completed()
     merge(gen.dataset.repo_id, [work.part_dir(index) for index in sorted(done)], work.staged)
     write_env_config(work.staged, env_kwargs, generator)
-    card = write_card(work.staged, generator=generator, report=report, config=card_config)
+    rows = finish(work.staged, [done[index] for index in sorted(done)]) if finish else None
+    card = write_card(work.staged, generator=generator, report=report, config=card_config, rows=rows)
     work.install(work.staged)  # the old dataset, if any, is replaced only now that the new one is whole
     shutil.rmtree(work.path)
     return card

@@ -4,7 +4,9 @@ serve`, OpenAI itself) through the `openai` package, on its chat or completions 
 from __future__ import annotations
 
 import os
+import socket
 from typing import Any
+from urllib.parse import urlsplit
 
 from lerobot_juicer.explore.errors import LLMError, LLMUnreachableError, TransientLLMError
 from lerobot_juicer.explore.llm.base import LLMBackend, Sampling, register_backend
@@ -24,6 +26,21 @@ def unreachable_message(api_base: str, error: object) -> str:
         f"no LLM server answers at --llm.api_base={api_base} ({error}); start one, e.g. "
         f"`transformers serve <model> --port 8000` or `vllm serve <model>`, or point --llm.api_base at it"
     )
+
+
+def check_reachable(api_base: str, timeout_s: float) -> None:
+    """Raise `LLMUnreachableError` unless something accepts a connection at `api_base`'s host and port
+    (before a generation starts its workers, where the first request would fail it less plainly)."""
+    url = urlsplit(api_base)
+    if url.scheme not in ("http", "https") or not url.hostname:
+        raise LLMUnreachableError(f"--llm.api_base={api_base} is not an http(s) URL, e.g. {DEFAULT_API_BASE}")
+    port = url.port or (443 if url.scheme == "https" else 80)
+    try:
+        socket.create_connection((url.hostname, port), timeout=min(timeout_s, 10.0)).close()
+    except OSError as error:
+        raise LLMUnreachableError(
+            unreachable_message(api_base, error) + "; or replay cached replies with --offline=true"
+        ) from None
 
 
 def server_message(error) -> str:

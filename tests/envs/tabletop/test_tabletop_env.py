@@ -14,9 +14,23 @@ from lerobot_juicer.envs.tasks.tabletop import domains
 SCALINGUP_DOMAINS = ("balance", "catapult", "transport", "mailbox", "drawer")
 
 
-def test_unknown_domain_lists_the_domains():
-    with pytest.raises(ValueError, match="unknown tabletop domain 'kitchen'; choose from: balance"):
+def test_unknown_domain_lists_the_domains_and_tasks():
+    with pytest.raises(
+        ValueError,
+        match="unknown tabletop domain or task 'kitchen'; choose from: balance.* or a task: .*drawer_crayon_box_top",
+    ):
         JuicerTabletopEnvConfig(task="kitchen")
+
+
+def test_task_names_mix_domains_and_single_tasks_each_once_in_order():
+    cfg = JuicerTabletopEnvConfig(task="drawer_crayon_box_top, balance,drawer", obs_type="pixels_agent_pos")
+    drawer = domains()["drawer"]
+    assert cfg.task_names() == [
+        "drawer_crayon_box_top",
+        "balance",
+        *[t for t in drawer if t != "drawer_crayon_box_top"],
+    ]
+    assert JuicerTabletopEnvConfig(task="mailbox", obs_type="state").task_names() == ["mailbox"]
 
 
 def test_unknown_toy_split_lists_the_splits():

@@ -137,13 +137,23 @@ def domains() -> dict[str, list[str]]:
     return dict(out)
 
 
-def domain_tasks(domain_list: str) -> list[str]:
-    """The tasks of a comma-separated list of domains (LeRobot's multi-suite `--env.task` syntax)."""
+def domain_tasks(spec: str) -> list[str]:
+    """The tasks a comma-separated list of domains and task names stands for (LeRobot's multi-suite
+    `--env.task` syntax, plus single tasks): a domain's tasks in registration order, each task once,
+    first mention first."""
     known = domains()
-    names = [d.strip() for d in domain_list.split(",") if d.strip()]
+    names = [d.strip() for d in spec.split(",") if d.strip()]
     if not names:
         raise ValueError(f"no domain given; choose from: {', '.join(known)}")
-    unknown = [d for d in names if d not in known]
-    if unknown:
-        raise ValueError(f"unknown tabletop domain {unknown[0]!r}; choose from: {', '.join(known)}")
-    return [t for d in names for t in known[d]]
+    tasks: list[str] = []
+    for name in names:
+        if name in known:
+            tasks += known[name]
+        elif any(name in members for members in known.values()):
+            tasks.append(name)
+        else:
+            raise ValueError(
+                f"unknown tabletop domain or task {name!r}; choose from: {', '.join(known)} "
+                f"or a task: {', '.join(t for members in known.values() for t in members)}"
+            )
+    return list(dict.fromkeys(tasks))
