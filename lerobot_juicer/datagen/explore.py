@@ -165,10 +165,10 @@ class TaskExplorer:
         llm = self._llm_delta(before)
         keep = FILTERS[self.filter].keep(episode)
         metadata = {**episode.metadata, "task": task, "filter": self.filter, "task_success": episode.success}
-        if self.explore.planner != "oracle":
+        factory = self.explore.plan_factory
+        if isinstance(factory, LLMPlanFactory):
             metadata["llm"] = llm
-            record = self.explore.plan_factory.record
-            metadata["plan"] = record.nodes if record is not None else []
+            metadata["plan"] = factory.record.nodes if factory.record is not None else []
         if not keep:
             metadata["failure_reason"] = metadata.get("failure_reason") or (
                 f"the {self.filter} filter's check does not hold"
@@ -277,9 +277,11 @@ class ExploreFinisher:
                     "malformed LLM replies (asked again)": total["malformed"],
                     "LLM requests retried (429, 5xx, time-outs)": total["transient_retries"],
                     "LLM reply cache": (
-                        f"`{cfg.cache_folder().name}/` beside this dataset, not part of it; rerun the "
-                        "command with --offline=true to replay the generation from it"
-                    ),
+                        f"`{cfg.llm_cache}`"
+                        if cfg.llm_cache
+                        else f"`{cfg.cache_folder().name}/` beside this dataset"
+                    )
+                    + ", not part of it; the same command with --offline=true replays the generation from it",
                 }
             )
         rows["sub-task labels"] = (
@@ -325,6 +327,7 @@ def make_producer(cfg: ExploreCommandConfig, tasks: list[str]) -> TaskExplorer:
 
 
 def run(cfg: ExploreCommandConfig) -> GenerationReport:
+    """Explore `--dataset.num_episodes` episodes of each task into one dataset at `--dataset.root`."""
     tasks = check_tasks(cfg)
     producer = make_producer(cfg, tasks)
     # What the runner records (card, fingerprint): every task's episodes, and no API key.

@@ -2,6 +2,7 @@
 language columns; an LLM run answered by a scripted server replayed offline from the reply cache; bad
 input ended with one line."""
 
+import dataclasses
 import json
 import os
 import socket
@@ -12,10 +13,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lerobot_juicer.datagen.explore import ExploreCommandConfig, leaf_labels
+from lerobot_juicer.datagen.explore import ExploreCommandConfig, Tally, TaskExplorer, leaf_labels
+from lerobot_juicer.datagen.recording.episode import PlanningFailed
 from lerobot_juicer.envs.tasks import get_task_class
+from lerobot_juicer.explore.checks import Not
+from lerobot_juicer.explore.executor import ExploreProducer
+from lerobot_juicer.explore.llm import LLMConfig
 from lerobot_juicer.explore.oracle import plan_for
 from lerobot_juicer.explore.parsing import split_state_phrase
+from lerobot_juicer.explore.planner import LLMPlanFactory
 
 REPO = Path(__file__).resolve().parents[2]
 INSTRUCTION = get_task_class("balance").instruction
@@ -118,6 +124,55 @@ def test_leaf_labels_are_the_leaves_that_ran_in_order_without_state_phrases():
     assert leaf_labels(alone) == [(0, "root")]
 
 
+# ---------------------------------------------------------------- the producer
+def _doubting_plan(task, scene):
+    """The oracle's plan, whose root check says the opposite of the task's own."""
+    root = plan_for(task, scene)
+    return dataclasses.replace(root, check=Not(root.check))
+
+
+def test_the_filter_decides_what_is_kept_and_every_attempt_is_tallied(tmp_path, balance_envs):
+    env = balance_envs["panda"]
+    tally = Tally(str(tmp_path / "tally"))
+    explore = ExploreProducer(plan_factory=_doubting_plan, retry=False)
+    inferred = TaskExplorer(explore, ["balance"], 1, {}, "inferred", tally)
+    episode = inferred(env, seed=0)
+    assert episode.metadata["task_success"] and not episode.metadata["inferred_success"]
+    assert (
+        not episode.success
+        and episode.metadata["failure_reason"] == "the inferred filter's check does not hold"
+    )
+    manual = dataclasses.replace(inferred, filter="manual")(env, seed=0)
+    assert manual.success and "failure_reason" not in manual.metadata
+    counts = Tally.total(tmp_path / "tally")["balance"]
+    assert {k: counts[k] for k in ("attempts", "task_solved", "inferred_held", "kept")} == {
+        "attempts": 2,
+        "task_solved": 2,
+        "inferred_held": 0,
+        "kept": 1,
+    }
+
+
+def test_a_model_that_never_answers_in_format_fails_the_attempt_with_the_reason(
+    tmp_path, server, balance_envs
+):
+    llm = LLMConfig(backend="openai", api_base=server.api_base, model_id="scripted", max_retries=1)
+    factory = LLMPlanFactory(llm, str(tmp_path / "cache"))
+    explorer = TaskExplorer(
+        ExploreProducer(plan_factory=factory, planner="llm"),
+        ["balance"],
+        1,
+        {},
+        "manual",
+        Tally(str(tmp_path / "t")),
+    )
+    server.queue("I would rather not.", "Still no.")
+    with pytest.raises(PlanningFailed, match="the LLM planner failed: 2 replies were not in format"):
+        explorer(balance_envs["panda"], seed=0)
+    counts = Tally.total(tmp_path / "t")["balance"]
+    assert counts["planning_failures"] == 1 and counts["malformed"] == 2 and counts["requests"] == 2
+
+
 # ---------------------------------------------------------------- oracle
 @pytest.mark.slow
 def test_the_oracle_writes_a_dataset_lerobot_loads_with_subtask_labels(tmp_path):
@@ -211,3 +266,39 @@ def test_an_llm_run_replays_offline_from_its_cache(tmp_path, server):
     assert _labels(replay) == labels
     card = _card_rows(root)
     assert card["LLM cache hit rate"] == f"100.0 % of {2 * len(replies)}" and card["LLM requests sent"] == "0"
+
+
+# ---------------------------------------------------------------- several tasks
+@pytest.mark.slow
+def test_several_tasks_fill_one_dataset_in_order_across_workers(tmp_path):
+    root = tmp_path / "ds"
+    tasks = ["catapult_closest", "catapult_middle"]
+    args = [
+        f"--env.task={','.join(tasks)}",
+        "--env.robot=panda",
+        "--env.obs_type=state",
+        "--dataset.num_episodes=1",
+        "--dataset.repo_id=local/explored",
+        f"--dataset.root={root}",
+        "--max_attempts=1",
+        "--keep_failures=true",  # both written whatever the outcome: the order is what is checked
+        "--num_workers=2",
+    ]
+    run = _explore(*args)
+    assert run.returncode == 0, run.stderr[-3000:]
+    ds = _load(root)
+    episodes = _episodes(root)
+    assert [e["task"] for e in episodes] == tasks
+    starts = ds.meta.episodes["dataset_from_index"]
+    assert [ds[int(s)]["task"] for s in starts] == [get_task_class(t).instruction for t in tasks]
+    for task, episode, rows in zip(tasks, episodes, _labels(ds), strict=True):
+        assert episode["tree"] == plan_for(task).to_dict()
+        ran = [text for _, text in rows]
+        assert ran == [text for _, text in leaf_labels(episode["subtasks"])]
+        leaves = [split_state_phrase(n.description)[1] for n in plan_for(task).walk() if n.action]
+        assert ran[: len(leaves)] == leaves
+    card = _card_rows(root)
+    for task, episode in zip(tasks, episodes, strict=True):
+        assert card[f"{task}: successes / attempts"] == f"{int(episode['task_success'])} / 1"
+    assert card["episodes per task"] == "1"
+    assert not (tmp_path / "ds.work").exists()
