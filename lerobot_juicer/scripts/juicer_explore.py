@@ -7,7 +7,7 @@ juicer-explore ... --offline=true --overwrite=true   # the same generation again
 juicer-explore --env.task=mailbox --retry=false ...  # the no-retry baseline
 """
 
-from lerobot_juicer.datagen.explore import ExploreCommandConfig, run
+from lerobot_juicer.explore.command import ExploreCommandConfig, run
 from lerobot_juicer.scripts.parsing import DATASET_RENAMES, generator_command, run_command
 
 explore = generator_command(ExploreCommandConfig, run, "explored episodes kept")

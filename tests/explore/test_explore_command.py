@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lerobot_juicer.datagen.explore import ExploreCommandConfig, Tally, TaskExplorer, leaf_labels
 from lerobot_juicer.datagen.recording.episode import PlanningFailed
 from lerobot_juicer.envs.tasks import get_task_class
 from lerobot_juicer.explore.checks import Not
+from lerobot_juicer.explore.command import ExploreCommandConfig, Tally, TaskExplorer, leaf_labels
 from lerobot_juicer.explore.executor import ExploreProducer
 from lerobot_juicer.explore.llm import LLMConfig
 from lerobot_juicer.explore.oracle import plan_for
