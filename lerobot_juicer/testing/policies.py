@@ -40,3 +40,23 @@ def save_random_policy(path: Path, env_cfg, config_class: type, policy_class: ty
     policy_class(cfg).save_pretrained(path)
     pre.save_pretrained(path)
     post.save_pretrained(path)
+
+
+def save_tiny_diffusion_policy(path: Path, env_cfg) -> None:
+    """A randomly initialised LeRobot `diffusion` policy, a few thousand parameters, sized for a state-only
+    env config, saved with its processors: the cheapest checkpoint LeRobot's scripts can load."""
+    from lerobot.policies.diffusion.configuration_diffusion import DiffusionConfig
+    from lerobot.policies.diffusion.modeling_diffusion import DiffusionPolicy
+
+    save_random_policy(
+        path,
+        env_cfg,
+        DiffusionConfig,
+        DiffusionPolicy,
+        n_obs_steps=1,
+        horizon=8,
+        n_action_steps=4,
+        down_dims=(16, 32),
+        num_inference_steps=2,
+        diffusion_step_embed_dim=16,
+    )

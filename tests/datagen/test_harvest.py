@@ -77,10 +77,10 @@ def test_harvest_keeps_only_successes_and_records_sim_state(tmp_path):
 
 
 def test_mismatched_policy_features_are_named(tmp_path):
-    from tests.integration.test_lerobot_plugin import _save_tiny_diffusion_policy
+    from lerobot_juicer.testing.policies import save_tiny_diffusion_policy
 
     state_cfg = JuicerAssemblyEnvConfig(task="peg_in_hole", obs_type="state")
-    _save_tiny_diffusion_policy(tmp_path / "p", state_cfg)
+    save_tiny_diffusion_policy(tmp_path / "p", state_cfg)
     pixels_cfg = JuicerAssemblyEnvConfig(task="peg_in_hole", obs_type="pixels_agent_pos")
     with pytest.raises(ValueError, match="observation.environment_state"):
         load_policy(PolicyRef(str(tmp_path / "p")), pixels_cfg)

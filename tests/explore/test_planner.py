@@ -22,9 +22,7 @@ def drawer_state():
 
 
 def _planner(server, tmp_path, **planner):
-    config = LLMConfig(
-        backend="openai", api_base=server.api_base, model_id="scripted", max_retries=1
-    )
+    config = LLMConfig(backend="openai", api_base=server.api_base, model_id="scripted", max_retries=1)
     return LLMPlanner(make_llm(config, tmp_path / "cache"), PlannerConfig(**planner))
 
 

@@ -73,27 +73,6 @@ def test_so100_features_equal_the_real_followers():
     assert norm(ours) == norm(real)
 
 
-def _save_tiny_diffusion_policy(path: Path, env_cfg) -> None:
-    """A randomly initialised LeRobot `diffusion` policy sized for our state-only env, with processors."""
-    from lerobot.policies.diffusion.configuration_diffusion import DiffusionConfig
-    from lerobot.policies.diffusion.modeling_diffusion import DiffusionPolicy
-
-    from lerobot_juicer.testing.policies import save_random_policy
-
-    save_random_policy(
-        path,
-        env_cfg,
-        DiffusionConfig,
-        DiffusionPolicy,
-        n_obs_steps=1,
-        horizon=8,
-        n_action_steps=4,
-        down_dims=(16, 32),
-        num_inference_steps=2,
-        diffusion_step_embed_dim=16,
-    )
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("use_async", [False, True])
 def test_lerobot_eval_runs_two_episodes(tmp_path, use_async):
@@ -102,7 +81,9 @@ def test_lerobot_eval_runs_two_episodes(tmp_path, use_async):
     env_cfg = JuicerAssemblyEnvConfig(
         task="peg_in_hole", robot="so100", obs_type="state", episode_seconds=1.0
     )
-    _save_tiny_diffusion_policy(tmp_path / "policy", env_cfg)
+    from lerobot_juicer.testing.policies import save_tiny_diffusion_policy
+
+    save_tiny_diffusion_policy(tmp_path / "policy", env_cfg)
     cmd = [
         str(VENV_BIN / "lerobot-eval"),
         f"--policy.path={tmp_path / 'policy'}",
@@ -124,7 +105,7 @@ def test_lerobot_eval_runs_two_episodes(tmp_path, use_async):
     info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
     overall = info["overall"]
     assert overall["n_episodes"] == 2
-    assert 0.0 <= overall["pc_success"] <= 100.0
+    assert overall["pc_success"] == 0.0  # a random policy does not insert the peg within 1 s
     videos = sorted((tmp_path / "eval" / "videos").rglob("*.mp4"))
     assert len(videos) == 2
     with av.open(str(videos[0])) as container:

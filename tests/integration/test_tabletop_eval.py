@@ -13,26 +13,12 @@ DOMAIN = "drawer"  # twelve tasks in one group
 
 @pytest.mark.slow
 def test_lerobot_eval_reports_every_task_of_a_domain(tmp_path):
-    from lerobot.policies.diffusion.configuration_diffusion import DiffusionConfig
-    from lerobot.policies.diffusion.modeling_diffusion import DiffusionPolicy
-
     from lerobot_juicer.envs.configs import JuicerTabletopEnvConfig
-    from lerobot_juicer.testing.policies import save_random_policy
+    from lerobot_juicer.testing.policies import save_tiny_diffusion_policy
 
     env_cfg = JuicerTabletopEnvConfig(task=DOMAIN, obs_type="state", episode_seconds=0.2)
     tasks = env_cfg.task_names()
-    save_random_policy(
-        tmp_path / "policy",
-        env_cfg,
-        DiffusionConfig,
-        DiffusionPolicy,
-        n_obs_steps=1,
-        horizon=8,
-        n_action_steps=4,
-        down_dims=(16, 32),
-        num_inference_steps=2,
-        diffusion_step_embed_dim=16,
-    )
+    save_tiny_diffusion_policy(tmp_path / "policy", env_cfg)
     cmd = [
         str(VENV_BIN / "lerobot-eval"),
         f"--policy.path={tmp_path / 'policy'}",
