@@ -108,7 +108,7 @@ def _assert_same(expected, actual, what: str) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(1800)  # three generator runs as subprocesses; far longer than 600 s on a loaded machine
+@pytest.mark.timeout(1800)  # three generator runs as subprocesses, each with its own 900 s limit
 def test_same_seed_same_episodes_in_index_order_with_one_or_two_workers_and_after_a_resume(tmp_path):
     script = tmp_path / "gen.py"
     script.write_text(SCRIPT)
