@@ -139,18 +139,22 @@ class LivePage(BrowserPage):
         return self.seq()
 
     def pixels(self) -> np.ndarray:
-        """The picture on the page as the browser decoded it (RGBA, from a canvas)."""
-        self.wait.until(
-            lambda _: self.driver.execute_script("return document.getElementById('frame').complete")
-        )
-        width, height, data = self.driver.execute_script(
-            """const img = document.getElementById('frame');
-            const canvas = document.createElement('canvas');
-            canvas.width = img.naturalWidth; canvas.height = img.naturalHeight;
-            const context = canvas.getContext('2d');
-            context.drawImage(img, 0, 0);
-            return [canvas.width, canvas.height,
-                    Array.from(context.getImageData(0, 0, canvas.width, canvas.height).data)];"""
+        """The picture on the page as the browser decoded it (RGBA, from a canvas).
+
+        Read in one script, retried while the image is between two frames (a new source not yet
+        decoded has width 0), so a frame arriving between the check and the read cannot break it.
+        """
+        width, height, data = self.wait.until(
+            lambda _: self.driver.execute_script(
+                """const img = document.getElementById('frame');
+                if (!img.complete || img.naturalWidth === 0) return null;
+                const canvas = document.createElement('canvas');
+                canvas.width = img.naturalWidth; canvas.height = img.naturalHeight;
+                const context = canvas.getContext('2d');
+                context.drawImage(img, 0, 0);
+                return [canvas.width, canvas.height,
+                        Array.from(context.getImageData(0, 0, canvas.width, canvas.height).data)];"""
+            )
         )
         return np.asarray(data, dtype=np.float64).reshape(height, width, 4)
 
