@@ -26,6 +26,8 @@ class TeleopConfig:
     view_port: int = 8766
     # Step in real time at --env.fps, so the frames' timestamps are the wall-clock time the operator saw.
     realtime: bool = True
+    # Start each episode's recording at the operator's first input, not at the reset (no idle frames).
+    start_on_input: bool = True
 
     def __post_init__(self):
         from lerobot_juicer.datagen.teleop.view import check_view
@@ -78,7 +80,8 @@ def _run_teleop(cfg: DemosConfig) -> GenerationReport:
 
     if cfg.num_workers != 1:
         raise ValueError("teleoperation drives one env: use --num_workers=1")
-    expert = make_teleop_expert(cfg.teleop.type, **({"port": cfg.teleop.port} if cfg.teleop.port else {}))
+    options = {"port": cfg.teleop.port} if cfg.teleop.port else {}
+    expert = make_teleop_expert(cfg.teleop.type, start_on_input=cfg.teleop.start_on_input, **options)
     session = TeleopSession(
         expert,
         view=cfg.teleop.view,

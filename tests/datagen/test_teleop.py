@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lerobot_juicer.datagen.recording.episode import Source, Undo
+from lerobot_juicer.datagen.recording.episode import Source, Undo, Wait
 from lerobot_juicer.datagen.recording.recorder import record_episode
 from lerobot_juicer.datagen.teleop import (
     TELEOP_KINDS,
@@ -39,6 +39,8 @@ def drive(env, expert, seed=SEED):
     actions = []
     while (action := expert.act(None)) is not None:
         assert not isinstance(action, Undo)
+        if isinstance(action, Wait):
+            continue
         actions.append(action)
         env.step(action)
     return actions
@@ -106,9 +108,9 @@ def test_space_toggles_the_gripper_once_per_press(env):
     steps = [[]] * 2 + [["space"]] * 3 + [[]] * 30 + ["space"] + [[]] * 30
     actions = drive(env, make_teleop_expert("scripted", steps=steps, gripper_open=70.0, gripper_closed=0.0))
     gripper = [a[-1] for a in actions]
-    assert gripper[:2] == [30.0, 30.0]  # home: half open
-    assert set(gripper[2:35]) == {70.0}  # the press opens (past halfway counts as open); holding is one press
-    assert set(gripper[35:]) == {0.0}  # the next press closes
+    assert len(gripper) == 64  # the two idle steps before the first press are not recorded
+    assert set(gripper[:33]) == {70.0}  # the press opens (past halfway counts as open); holding is one press
+    assert set(gripper[33:]) == {0.0}  # the next press closes
     jaw = env.joint_positions()[-1]
     assert jaw < 15.0  # the simulated jaw followed the target
 
@@ -163,6 +165,25 @@ def test_done_ends_the_episode_and_discard_marks_it(env):
 
     expert = make_teleop_expert("scripted", steps=["w"] * 7)  # a script that runs out is done
     assert len(record_episode(env, expert, seed=SEED)) == 7 and not expert.discarded
+
+
+def test_recording_starts_at_the_first_input(env):
+    expert = make_teleop_expert("scripted", steps=[[]] * 20 + ["w"] * 5)
+    episode = record_episode(env, expert, seed=SEED, source=Source.TELEOP)
+    assert len(episode) == 5
+    env.reset(seed=SEED)
+    np.testing.assert_array_equal(episode.frames[0].sim_state, env.get_state())  # nothing ran before it
+
+    expert = make_teleop_expert("scripted", steps=[[]] * 20 + ["w"] * 5, start_on_input=False)
+    assert len(record_episode(env, expert, seed=SEED)) == 25
+
+
+def test_a_leader_arm_resting_where_the_follower_stands_is_not_input(env):
+    env.reset(seed=SEED)
+    resting = dict(zip(env.robot.feature_names, np.asarray(env.robot.home) + 1.0, strict=True))
+    expert = make_teleop_expert("so100_leader", teleop=FakeLeader(resting), keys=ScriptedKeys([[]] * 30))
+    assert len(record_episode(env, expert, seed=SEED)) == 0  # within the 2-unit dead band: never started
+    expert.close()
 
 
 def test_tcp_target_stays_above_the_table(env):

@@ -78,6 +78,15 @@ class Undo:
     frames: int = 10
 
 
+@dataclass(frozen=True)
+class Wait:
+    """Returned by an interactive expert's `act` before the operator's first input: nothing happens yet.
+
+    The recorder neither steps the simulation nor records a frame, so an episode starts with the
+    first frame that changes something and holds no idle frames from before the operator began.
+    """
+
+
 class EpisodeProducer(Protocol):
     """Makes output episode `index` (0-based) with `seed`; called again with a new seed on a retry."""
 

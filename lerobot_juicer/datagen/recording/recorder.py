@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lerobot_juicer.datagen.recording.episode import Episode, Expert, Frame, Source, Undo
+from lerobot_juicer.datagen.recording.episode import Episode, Expert, Frame, Source, Undo, Wait
 
 if TYPE_CHECKING:
     from lerobot_juicer.envs.env import JuicerEnv
@@ -41,6 +41,8 @@ def record_episode(
     last_action = None
     while len(frames) < limit:
         action = expert.act(obs)
+        if isinstance(action, Wait):
+            continue
         if isinstance(action, Undo):
             n = min(action.frames, len(frames))
             if n:

@@ -9,17 +9,22 @@ every other device.
 Undo has two halves: the recorder restores the simulation state and drops the frames, and the expert
 restores its own target from before the dropped frames, so the demonstration resumes exactly where it
 stood (the same keys after an undo produce the same actions, bit for bit).
+
+Recording starts at the operator's first input: until a command would change the target (a key or
+stick moved, the gripper toggled, a leader arm more than `start_deadband` away from the target), `act`
+waits one control period and returns `Wait`, and the recorder records nothing.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from lerobot_juicer.datagen.recording.episode import Undo
+from lerobot_juicer.datagen.recording.episode import Undo, Wait
 from lerobot_juicer.datagen.teleop.commands import GripperCommand, TeleopCommand, TeleopDevice, TeleopEvent
 from lerobot_juicer.datagen.teleop.devices import joint_target
 from lerobot_juicer.transforms import rot6d_to_matrix, rotation_angle, rotation_from_vector
@@ -45,6 +50,10 @@ class TeleopSettings:
     # Leader arms: largest joint-target change per step in real units (None: follow exactly). Limits
     # the jump after an undo, when the leader is still where the operator left it.
     max_joint_step: float | None = None
+    # Frames before the operator's first input are not recorded (False: record from the reset on).
+    start_on_input: bool = True
+    # Real units (degrees, gripper 0–100): a leader arm closer than this to the target is not input yet.
+    start_deadband: float = 2.0
 
 
 @dataclass(frozen=True)
@@ -69,7 +78,8 @@ _GRIPPER_RULES: dict[GripperCommand, Callable[[float, TeleopSettings], float]] =
 
 
 class TeleopExpert:
-    """An `Expert` driven by a `TeleopDevice`; returns `Undo` on undo and None on done or discard.
+    """An `Expert` driven by a `TeleopDevice`; returns `Wait` before the first input, `Undo` on undo and
+    None on done or discard.
 
     After an episode ends, `discarded` says whether the operator threw it away: the caller should not
     write such an episode. Call `close()` (or use it as a context manager) to release the device.
@@ -82,6 +92,7 @@ class TeleopExpert:
         self._env: JuicerEnv | None = None
         self._target: _Target | None = None
         self._history: list[_Target] = []  # the target before each emitted action
+        self._waiting = False  # no input from the operator yet this episode
 
     def reset(self, env: JuicerEnv, rng: np.random.Generator) -> None:
         if env.action_mode != "joint":
@@ -93,19 +104,34 @@ class TeleopExpert:
         self.device.connect()
         self.device.start_episode()
         self._env, self.discarded, self._history = env, False, []
+        self._waiting = self.settings.start_on_input
         pose = env.ee_pose()
         joints = env.joint_positions()
         joints[-1] = pose[9]  # the gripper's commanded target, not where the jaw happens to be
         self._target = _Target(joints, pose[:3].copy(), rot6d_to_matrix(pose[3:9]), float(pose[9]))
 
-    def act(self, observation: dict[str, Any]) -> np.ndarray | Undo | None:
+    def act(self, observation: dict[str, Any]) -> np.ndarray | Undo | Wait | None:
         command = self.device.poll()
         for event, handler in self._EVENT_HANDLERS.items():  # in priority order: discard wins
             if event in command.events:
                 return handler(self)
+        target = self._follow(command.joints) if command.joints is not None else self._move(command)
+        if self._waiting:
+            if not self._is_input(command, target):
+                time.sleep(1.0 / self._env.metadata["render_fps"])  # the device's next reading is due
+                return Wait()
+            self._waiting = False
         self._history.append(self._target)
-        self._target = self._follow(command.joints) if command.joints is not None else self._move(command)
+        self._target = target
         return self._target.joints.copy()
+
+    def _is_input(self, command: TeleopCommand, target: _Target) -> bool:
+        """Whether the operator did something: moved a key or stick, changed the gripper, or holds a
+        leader arm away from where the follower is commanded to be."""
+        if command.joints is not None:  # the reading itself: a rate limit may hold the target back
+            reading = np.asarray(joint_target(command.joints, self._env.robot.feature_names), np.float64)
+            return np.abs(reading - self._target.joints).max() > self.settings.start_deadband
+        return target.gripper != self._target.gripper or bool(np.any(command.motion != 0))
 
     @property
     def tcp_target(self) -> np.ndarray:

@@ -20,7 +20,7 @@ from lerobot_juicer.datagen.teleop.commands import (
     TeleopCommand,
     key_name,
 )
-from lerobot_juicer.datagen.teleop.expert import TeleopExpert
+from lerobot_juicer.datagen.teleop.expert import TeleopExpert, TeleopSettings
 
 GAMEPAD_KEYS = frozenset({"delta_x", "delta_y", "delta_z", "gripper"})
 # LeRobot's gamepad gripper codes: 0 close, 1 stay, 2 open.
@@ -54,7 +54,8 @@ class CartesianInput:
 
     def __init__(self):
         self._relay = _Relay()
-        self._expert = TeleopExpert(self._relay)
+        # LeRobot's scripts decide when recording starts: every action is answered with a target.
+        self._expert = TeleopExpert(self._relay, TeleopSettings(start_on_input=False))
         self._synced = False
 
     def forget(self) -> None:
