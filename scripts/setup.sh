@@ -45,12 +45,14 @@ if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
   touch "$stamp"
 fi
 
-# System libraries: headless rendering (MuJoCo's EGL back end with Mesa's software driver on a GPU-less
+# System packages: headless rendering (MuJoCo's EGL back end with Mesa's software driver on a GPU-less
 # machine) and FFmpeg's libraries, which torchcodec needs to decode dataset videos (else LeRobot falls
 # back to PyAV with a long warning).
 missing=()
 { ldconfig -p | grep -q "libEGL_mesa.so.0" && ldconfig -p | grep -q "libEGL.so.1"; } || missing+=(libegl1 libegl-mesa0 libgl1-mesa-dri libgles2)
 ldconfig -p | grep -q "libavcodec.so" || missing+=(ffmpeg)
+# A virtual X display for the test of LeRobot's keyboard teleoperator (pynput reads keys through X).
+command -v Xvfb >/dev/null || missing+=(xvfb)
 if [ ${#missing[@]} -gt 0 ]; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
     echo "==> installing system libraries: ${missing[*]}"
