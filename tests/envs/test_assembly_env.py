@@ -153,6 +153,25 @@ def test_success_detector_true_when_assembled_false_when_displaced_or_rotated(ta
     assert _put_at_assembled_pose(env, assembly, rot_about_x_deg=10)["is_success"]  # cos 10° > 0.94
 
 
+def test_unmet_names_the_failing_condition_with_its_measure():
+    env = make(obs_type="state")
+    env.reset(seed=0)
+    assembly = env.task_impl.assemblies[0]
+    _put_at_assembled_pose(env, assembly)
+    assert env.task_impl.unmet(env) == []
+    _put_at_assembled_pose(env, assembly, offset=(0.03, 0.04, 0))
+    assert env.task_impl.unmet(env) == [
+        "peg not in place on hole_block: 5.0 cm from its assembled position (tolerance 5 mm per axis)"
+    ]
+    _put_at_assembled_pose(env, assembly, rot_about_x_deg=30)
+    assert env.task_impl.unmet(env)[0].startswith("peg in place on hole_block but turned 30 deg")
+    _put_at_assembled_pose(env, assembly)
+    _close_jaws_on_the_peg(env)
+    assert env.task_impl.unmet(env) == [
+        "peg in place on hole_block but still touched by the robot (not released)"
+    ]
+
+
 def _close_jaws_on_the_peg(env) -> None:
     """Arm joints (IK) that put the open jaws around the peg's top, then the jaws squeezed shut on it."""
     from lerobot_juicer.datagen.experts.peg_waypoints import GRASP_ROTATION

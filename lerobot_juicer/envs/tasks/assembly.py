@@ -85,6 +85,14 @@ class AssemblyTask(Task):
             info={"parts_assembled": int(sum(done)), "n_assemblies": n},
         )
 
+    def unmet(self, env: JuicerEnv) -> list[str]:
+        """Each assembly's first unmet condition, in `assembled`'s order, with its measure."""
+        return [
+            reason
+            for a in self.assemblies
+            if (reason := unmet_condition(env.model, env.data, a, env.robot_geoms)) is not None
+        ]
+
     def describe(self, env: JuicerEnv) -> dict:
         done = self.assembled(env.model, env.data, env.robot_geoms)
         return {
@@ -161,6 +169,28 @@ def in_place(model: mujoco.MjModel, data: mujoco.MjData, a: Assembly) -> bool:
     if np.any(np.abs(rel_pos - np.asarray(a.rel_pos)) > a.pos_tol):
         return False
     return rotation_cosine(rel_quat, np.asarray(a.rel_quat, float), a.symmetry) >= a.rot_cos_tol
+
+
+def unmet_condition(
+    model: mujoco.MjModel, data: mujoco.MjData, a: Assembly, robot_geoms: np.ndarray
+) -> str | None:
+    """Why `a` is not assembled ("peg not in place on hole_block: 4.1 cm off"), or None when it is."""
+    rel_pos, rel_quat = relative_pose(model, data, a.child, a.parent)
+    offset = np.abs(rel_pos - np.asarray(a.rel_pos))
+    if np.any(offset > a.pos_tol):
+        return (
+            f"{a.child} not in place on {a.parent}: {100 * np.linalg.norm(offset):.1f} cm from its assembled "
+            f"position (tolerance {1000 * a.pos_tol:.0f} mm per axis)"
+        )
+    cosine = rotation_cosine(rel_quat, np.asarray(a.rel_quat, float), a.symmetry)
+    if cosine < a.rot_cos_tol:
+        angle = np.rad2deg(np.arccos(np.clip(cosine, -1.0, 1.0)))
+        return f"{a.child} in place on {a.parent} but turned {angle:.0f} deg (cosine {cosine:.2f} < {a.rot_cos_tol})"
+    if not at_rest(model, data, a):
+        return f"{a.child} in place on {a.parent} but still moving"
+    if touches(model, data, a.child, robot_geoms):
+        return f"{a.child} in place on {a.parent} but still touched by the robot (not released)"
+    return None
 
 
 def at_rest(model: mujoco.MjModel, data: mujoco.MjData, a: Assembly) -> bool:

@@ -170,6 +170,16 @@ class Task:
     def evaluate(self, env: JuicerEnv) -> Evaluation:
         raise NotImplementedError
 
+    def unmet(self, env: JuicerEnv) -> list[str]:
+        """The task's conditions that do not hold now, each in words with its measure; empty when solved.
+
+        This default names only the task's figures; tasks with named conditions say which one fails."""
+        evaluation = self.evaluate(env)
+        if evaluation.success:
+            return []
+        figures = ", ".join(f"{k}={v}" for k, v in evaluation.info.items()) or "no figures"
+        return [f"not solved ({figures}, reward {evaluation.reward:.2f})"]
+
     def describe(self, env: JuicerEnv) -> dict[str, Any]:
         """Task-specific entries of `JuicerEnv.scene_description` (e.g. which assemblies are done)."""
         return {}
