@@ -179,6 +179,30 @@ def test_state_log_has_one_state_per_observation(tmp_path):
     np.testing.assert_allclose(saved["time"], np.arange(5) / 30, atol=1e-9)
 
 
+def test_each_scene_ends_with_its_verdict_solved_or_the_unmet_condition(tmp_path, caplog):
+    import json
+    import logging
+
+    from tests.envs.test_assembly_env import _put_at_assembled_pose
+
+    log = tmp_path / "states.npz"
+    robot = _robot(tmp_path, cameras=[], state_log=log)
+    robot.connect()
+    _put_at_assembled_pose(robot.env, robot.env.task_impl.assemblies[0])
+    robot.send_action({})
+    robot.reset_scene()  # seed 1: the peg where the scene put it
+    for _ in range(3):
+        robot.send_action({})
+    with caplog.at_level(logging.INFO):
+        robot.disconnect()
+    first, second = json.loads(str(np.load(log)["scenes"]))
+    assert first["seed"] == 0 and first["solved"] and first["solved_at_s"] == pytest.approx(1 / 30)
+    assert second["seed"] == 1 and not second["solved"] and second["steps"] == 3
+    [reason] = second["unmet"]
+    assert reason.startswith("peg not in place on hole_block: ") and " cm from its assembled" in reason
+    assert f"scene seed 1 not solved after 0.10 s: {reason}" in caplog.text
+
+
 def test_task_description_is_the_envs_instruction(tmp_path):
     from lerobot_juicer.envs.env import JuicerEnv
 

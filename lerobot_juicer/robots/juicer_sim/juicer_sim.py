@@ -8,8 +8,12 @@ the targets it applied. Simulated time therefore advances with LeRobot's control
 action, however fast the loop really runs. Actions without `<motor>.pos` (LeRobot's keyboard and gamepad
 teleoperators) move the tcp instead (`cartesian_input`).
 
+Every scene ends (a redraw, or disconnect) with one log line: solved and when, or the task's unmet
+conditions with their measures ("peg not in place on hole_block: 4.1 cm from its assembled position").
+
 Invariant: `sim_state` is the flat simulation state behind the latest observation; with `state_log` set,
-every observation's state is written at disconnect, so a recorded episode can be reset and re-rendered.
+every observation's state and every scene's verdict are written at disconnect, so a recorded episode can
+be reset, re-rendered and attached to its dataset (`juicer-annotate --states=…`).
 """
 
 import json
@@ -53,6 +57,9 @@ class JuicerSim(Robot):
         self._scenes = 0
         self._solved_scenes = 0
         self._info: dict = {}
+        self._solved_at: float | None = None
+        self._scene_steps = 0
+        self._verdicts: list[dict] = []
         self._connected_at = 0.0
         self._log: dict[str, list] = {"time": [], "state": [], "joints": [], "seed": []}
 
@@ -120,16 +127,16 @@ class JuicerSim(Robot):
 
     @check_if_not_connected
     def disconnect(self) -> None:
+        self._close_scene()
         wall = time.perf_counter() - self._connected_at
         logger.info(
-            "%s: %d control steps, %.2f s simulated in %.2f s wall; %d scene(s), task solved in %d. %s",
+            "%s: %d control steps, %.2f s simulated in %.2f s wall; %d scene(s), task solved in %d",
             self,
             self._steps,
             self._steps / self.config.fps,
             wall,
             self._scenes,
             self._solved_scenes,
-            self._verdict(),
         )
         if self.config.state_log is not None:
             self._write_state_log(Path(self.config.state_log))
@@ -217,6 +224,11 @@ class JuicerSim(Robot):
         return dict(self._info)
 
     @property
+    def verdicts(self) -> list[dict]:
+        """One entry per ended scene: seed, steps, simulated seconds, solved, solved_at_s, unmet, failure."""
+        return [dict(v) for v in self._verdicts]
+
+    @property
     def scene_seed(self) -> int:
         """The seed the current scene was drawn with."""
         return self._scene_seed
@@ -227,35 +239,65 @@ class JuicerSim(Robot):
             self._next_seed = seed
         self._new_scene()
 
-    def _new_scene(self) -> None:
+    def _new_scene(self, failure: str | None = None) -> None:
+        if self._scenes:
+            self._close_scene(failure)
         self._scene_seed = self._next_seed
         self._next_seed += 1
         self._env.reset(seed=self._scene_seed)
         self._targets = np.asarray(self.arm.home, dtype=np.float64).copy()
         self._cartesian.forget()
         self._info = self._env.info()
+        self._solved_at = None
+        self._scene_steps = 0
         self._scenes += 1
 
     def _after_step(self) -> None:
         was_solved = bool(self._info.get("is_success"))
         self._info = self._env.info()
+        self._scene_steps += 1
         failure = self._env.failure
         if self._info["is_success"] and not was_solved:
-            self._solved_scenes += 1
+            if self._solved_at is None:
+                self._solved_scenes += 1
+                self._solved_at = float(self._env.data.time)
             logger.info(
                 "%s: task solved at t=%.2f s (scene seed %d)", self, self._env.data.time, self._scene_seed
             )
         if failure is not None:
             logger.warning("%s: %s; drawing a new scene", self, failure)
-            self._new_scene()
+            self._new_scene(failure)
         elif self.config.episode_s is not None and self._env.data.time >= self.config.episode_s - 1e-9:
             self._new_scene()
 
-    def _verdict(self) -> str:
-        if self._info.get("is_success"):
-            return "The last scene is solved."
-        figures = {k: v for k, v in self._info.items() if k != "is_success"}
-        return f"The last scene is not solved ({figures or 'no figures'})."
+    def _close_scene(self, failure: str | None = None) -> None:
+        """Keep and log the verdict of the scene that ends now: solved (and when), or why not."""
+        env = self._env
+        unmet = [] if failure is not None else env.task_impl.unmet(env)
+        verdict = {
+            "seed": self._scene_seed,
+            "steps": self._scene_steps,
+            "simulated_s": round(self._scene_steps / self.config.fps, 6),
+            "solved": self._solved_at is not None,
+            "solved_at_s": self._solved_at,
+            "unmet": unmet,
+            "failure": failure,
+        }
+        self._verdicts.append(verdict)
+        if verdict["solved"]:
+            tail = "" if not unmet else f"; at its end: {'; '.join(unmet)}"
+            logger.info(
+                "%s: scene seed %d solved at t=%.2f s%s", self, self._scene_seed, self._solved_at, tail
+            )
+        else:
+            why = failure or "; ".join(unmet) or "its conditions hold only now, at the end"
+            logger.info(
+                "%s: scene seed %d not solved after %.2f s: %s",
+                self,
+                self._scene_seed,
+                verdict["simulated_s"],
+                why,
+            )
 
     def _write_state_log(self, path: Path) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -271,9 +313,11 @@ class JuicerSim(Robot):
             np.savez(
                 f,
                 time=np.asarray(log["time"], dtype=np.float64),
-                state=np.asarray(log["state"], dtype=np.float64).reshape(len(log["state"]), -1),
-                joints=np.asarray(log["joints"], dtype=np.float64).reshape(len(log["joints"]), -1),
+                state=np.asarray(log["state"], dtype=np.float64).reshape(-1, self._env.state_size),
+                joints=np.asarray(log["joints"], dtype=np.float64).reshape(-1, len(self.arm.motor_names)),
                 seed=np.asarray(log["seed"], dtype=np.int64),
                 env=np.asarray(json.dumps(env_kwargs)),
+                cameras=np.asarray(json.dumps(list(self.cameras))),
+                scenes=np.asarray(json.dumps(self._verdicts)),
             )
         logger.info("%s: %d simulation states written to %s", self, len(log["time"]), path)
