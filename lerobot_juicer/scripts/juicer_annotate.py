@@ -2,6 +2,8 @@
 
     juicer-annotate --auto=true --dataset.repo_id=me/peg_demos --dataset.root=data/peg_demos   # propose, save
     juicer-annotate --dataset.repo_id=me/peg_demos --dataset.root=data/peg_demos               # review page
+    juicer-annotate --auto=true --states=record.npz --dataset.repo_id=me/sim_rec --dataset.root=data/sim_rec
+        # a `lerobot-record --robot.type=juicer_sim --robot.state_log=record.npz` dataset: states first
 
 The marks are the dataset's `bottleneck` column, so they travel with the dataset and can be edited again
 later. The page (http://127.0.0.1:8765/) shows the front and wrist cameras (or the scene rendered from the

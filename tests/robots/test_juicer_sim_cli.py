@@ -7,6 +7,7 @@ state per observation) is what the assertions read, so they check what the simul
 import importlib.util
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -245,7 +246,12 @@ def test_lerobot_rollout_runs_a_juicer_dp_checkpoint(juicer_dp_checkpoint, tmp_p
     joints = np.load(log)["joints"]
     assert len(joints) >= 3  # the rollout's initial reading, then at least two control steps
     assert np.abs(joints[-1] - SO100_HOME).max() > 0.5  # the policy's targets moved the arm
-    assert "The last scene is not solved" in text  # a random policy; the robot says why not
+    # A random policy: the robot says why the scene is not solved, in the log and in the state log.
+    assert re.search(
+        r"scene seed 0 not solved after [\d.]+ s: peg not in place on hole_block: [\d.]+ cm", text
+    )
+    [scene] = json.loads(str(np.load(log)["scenes"]))
+    assert not scene["solved"] and scene["unmet"][0].startswith("peg not in place on hole_block")
 
 
 @pytest.mark.slow
@@ -253,3 +259,81 @@ def test_lerobot_rollout_names_the_inputs_the_robot_lacks(juicer_dp_checkpoint, 
     out = _rollout(tmp_path, juicer_dp_checkpoint, "--robot.cameras=[front]", duration=30)
     assert out.returncode != 0
     assert "observation.images.wrist" in (out.stdout + out.stderr)[-3000:]
+
+
+def _close_then_move(k: int) -> list[float]:
+    """Step k of a 90-step cycle: the pan sweeps, the gripper holds open, then closes from step 30."""
+    return [0.3 * k, -5.0, -5.0, 85.0, 0.0, max(0.0, 30.0 - max(0, k - 30))]
+
+
+@pytest.mark.slow
+def test_a_lerobot_record_dataset_is_annotated_and_augmented(tmp_path):
+    """Two episodes with a reset between them: `juicer-annotate --states` attaches the robot's states and
+    proposes the grasp bottlenecks; `juicer-augment`'s run writes a corrective episode from them."""
+    from lerobot.datasets import LeRobotDataset
+
+    from lerobot_juicer.datagen.annotation.flags import read_bottlenecks
+    from lerobot_juicer.datagen.augmentation.augment import AugmentConfig, run
+    from lerobot_juicer.datagen.dataset.config import DatasetConfig, DatasetRef
+    from lerobot_juicer.datagen.dataset.env_sidecar import env_from_dataset
+
+    steps = [
+        dict(zip([f"{m}.pos" for m in MOTORS], _close_then_move(i % 90), strict=True)) for i in range(400)
+    ]
+    (tmp_path / "joints.json").write_text(json.dumps(steps))
+    root, log = tmp_path / "dataset", tmp_path / "record.npz"
+    _ok(
+        _run(
+            tmp_path,
+            "lerobot-record",
+            *ROBOT,
+            f"--robot.state_log={log}",
+            "--teleop.type=juicer_script",
+            f"--teleop.path={tmp_path / 'joints.json'}",
+            "--dataset.repo_id=local/juicer_sim_two",
+            f"--dataset.root={root}",
+            "--dataset.num_episodes=2",
+            "--dataset.episode_time_s=2",
+            "--dataset.reset_time_s=1",
+            "--dataset.push_to_hub=false",
+            "--dataset.no_stamp=true",
+            f"--dataset.single_task={_instruction()}",
+            "--play_sounds=false",
+        )
+    )
+    annotate = (
+        "--auto=true",
+        f"--states={log}",
+        "--dataset.repo_id=local/juicer_sim_two",
+        f"--dataset.root={root}",
+    )
+    _ok(_run(tmp_path, "juicer-annotate", *annotate))
+    dataset = LeRobotDataset("local/juicer_sim_two", root=root)
+    assert dataset.num_episodes == 2 and len(np.load(log)["state"]) > dataset.num_frames  # the reset too
+    marks = read_bottlenecks(dataset)
+    assert sorted(marks) == [0, 1] and all(marks.values())  # the grasp in each episode
+
+    # The second episode's states are the observations its actions moved between.
+    table = dataset.hf_dataset.with_format("numpy").select_columns(
+        ["episode_index", "sim_state", "action", "observation.state"]
+    )[:]
+    rows = np.flatnonzero(table["episode_index"] == 1)
+    env = env_from_dataset(root, obs_type="state")
+    for r in rows[:-1]:
+        env.set_state(table["sim_state"][r])
+        np.testing.assert_allclose(env.joint_positions(), table["observation.state"][r], atol=1e-3)
+        env.step(table["action"][r].astype(np.float64))
+        np.testing.assert_allclose(env.joint_positions(), table["observation.state"][r + 1], atol=0.05)
+
+    cfg = AugmentConfig(
+        input=DatasetRef(repo_id="local/juicer_sim_two", root=root),
+        dataset=DatasetConfig(repo_id="local/juicer_sim_aug", root=tmp_path / "aug", num_episodes=1),
+        max_attempts=8,
+    )
+    report = run(cfg)
+    assert report.episodes_written == 1, report
+    augmented = LeRobotDataset("local/juicer_sim_aug", root=tmp_path / "aug")
+    frame = augmented[0]
+    assert frame["source"] == "augmented" and int(frame["source_episode"]) in marks
+    assert frame["observation.images.front"].shape == (3, 48, 64)
+    assert set(dataset.features) - {"sim_state", "bottleneck"} <= set(augmented.features)

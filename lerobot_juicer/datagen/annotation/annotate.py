@@ -1,5 +1,6 @@
-"""What `juicer-annotate` does: open a simulation-recorded dataset, propose and save bottleneck marks
-(`--auto=true`), or serve the review page (`web.py`)."""
+"""What `juicer-annotate` does: open a simulation-recorded dataset (attaching a juicer_sim state log to
+a `lerobot-record` dataset first, `--states=…`), propose and save bottleneck marks (`--auto=true`), or
+serve the review page (`web.py`)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import errno
 import json
 import logging
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from lerobot_juicer.datagen.annotation.flags import (
     load_dataset,
@@ -35,6 +37,9 @@ class AnnotateConfig:
     port: int = 8765
     # Episode the page opens on.
     episode: int = 0
+    # The `--robot.state_log` file of the `lerobot-record --robot.type=juicer_sim` session that recorded
+    # the dataset: attached first as its `sim_state` column and `meta/juicer_env.json`.
+    states: Path | None = None
 
 
 class AnnotateError(UserError):
@@ -53,6 +58,10 @@ def open_dataset(cfg: AnnotateConfig):
         raise AnnotateError(f"dataset {root} has no episodes: record some first (juicer-demos)")
     dataset = load_dataset(repo_id, root)
     try:
+        if cfg.states is not None:
+            from lerobot_juicer.datagen.dataset.sim_states import attach_sim_states
+
+            dataset = attach_sim_states(dataset, cfg.states)
         require_sim_state(dataset)
     except ValueError as e:
         raise AnnotateError(str(e)) from e

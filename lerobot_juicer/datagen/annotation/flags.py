@@ -1,8 +1,7 @@
 """Bottleneck annotations: per-frame flags stored in the dataset itself as the `bottleneck` feature.
 
-The flags are written through LeRobot's own dataset editing (`modify_features`), so an annotated
-dataset is still a standard LeRobotDataset that loads, merges and pushes like any other; editing
-writes a new copy and swaps it in, so an interrupted save never leaves a half-edited dataset.
+The flags are written through LeRobot's own dataset editing (`dataset.editing.edit_in_place`), so an
+annotated dataset is still a standard LeRobotDataset that loads, merges and pushes like any other.
 Automatic proposals come from the recorded simulation: the frames just before the gripper closes on a
 part and the frame an insertion begins (the held part over its socket), with per-task settings.
 """
@@ -10,7 +9,6 @@ part and the frame an insertion begins (the held part over its socket), with per
 from __future__ import annotations
 
 import logging
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -50,7 +48,6 @@ def read_bottlenecks(dataset) -> dict[int, list[int]]:
 
 def write_bottlenecks(dataset, marks: dict[int, list[int]]):
     """Replace the dataset's bottleneck flags with `marks` (episode → frame indices); returns it reloaded."""
-    from lerobot.datasets.dataset_tools import modify_features
 
     episodes, frames = _frame_table(dataset)
     lengths = {int(e): int(n) for e, n in zip(*np.unique(episodes, return_counts=True), strict=True)}
@@ -62,30 +59,12 @@ def write_bottlenecks(dataset, marks: dict[int, list[int]]):
             raise ValueError(f"episode {ep} has frames 0..{lengths[ep] - 1}; cannot mark {bad}")
     wanted = {(int(ep), int(f)) for ep, fs in marks.items() for f in fs}
     flags = np.array([[(int(e), int(f)) in wanted] for e, f in zip(episodes, frames, strict=True)], np.int64)
-    root, repo_id = Path(dataset.root), dataset.repo_id
-    staging = root.with_name(root.name + ".annotating")
-    stripped = root.with_name(root.name + ".unflagged")
-    backup = root.with_name(root.name + ".before-annotation")
-    for path in (staging, stripped, backup):
-        if path.exists():
-            shutil.rmtree(path)
-    if BOTTLENECK in dataset.features:  # LeRobot refuses to add a feature that exists: drop it first
-        dataset = modify_features(dataset, remove_features=[BOTTLENECK], output_dir=stripped, repo_id=repo_id)
-    modify_features(
-        dataset,
-        add_features={BOTTLENECK: (flags, dict(BOTTLENECK_INFO))},
-        output_dir=staging,
-        repo_id=repo_id,
-    )
-    from lerobot_juicer.datagen.dataset.env_sidecar import copy_env_config
+    from lerobot_juicer.datagen.dataset.editing import edit_in_place
 
-    copy_env_config(root, staging)
-    root.rename(backup)
-    staging.rename(root)
-    shutil.rmtree(backup)
-    if stripped.exists():
-        shutil.rmtree(stripped)
-    return load_dataset(repo_id, root)
+    remove = [BOTTLENECK] if BOTTLENECK in dataset.features else None
+    return edit_in_place(
+        dataset, add={BOTTLENECK: (flags, dict(BOTTLENECK_INFO))}, remove=remove, suffix="annotating"
+    )
 
 
 @dataclass(frozen=True)
@@ -150,5 +129,7 @@ def require_sim_state(dataset) -> None:
     if "sim_state" not in dataset.features:
         raise ValueError(
             f"dataset {dataset.repo_id} at {dataset.root} has no `sim_state` column: bottleneck proposals and "
-            "augmentation need simulation-recorded data (juicer-demos, juicer-harvest), not real-robot recordings"
+            "augmentation need simulation-recorded data (juicer-demos, juicer-harvest; a juicer_sim "
+            "lerobot-record dataset with `juicer-annotate --states=<its --robot.state_log>`), not real-robot "
+            "recordings"
         )
