@@ -337,3 +337,36 @@ def test_a_lerobot_record_dataset_is_annotated_and_augmented(tmp_path):
     assert frame["source"] == "augmented" and int(frame["source_episode"]) in marks
     assert frame["observation.images.front"].shape == (3, 48, 64)
     assert set(dataset.features) - {"sim_state", "bottleneck"} <= set(augmented.features)
+
+
+@pytest.mark.slow
+def test_lerobot_replay_of_a_scripted_demonstration_reports_the_scene_solved(tmp_path):
+    """A scripted expert's episode (juicer-quickstart, seed 0) replayed action by action on scene seed 0."""
+    from lerobot.datasets import LeRobotDataset
+
+    from lerobot_juicer.envs.env import JuicerEnv
+    from lerobot_juicer.scripts.juicer_quickstart import QuickstartConfig
+    from lerobot_juicer.scripts.juicer_quickstart import run as quickstart
+
+    quickstart(QuickstartConfig(num_episodes=1, image_size=48, output_dir=tmp_path / "demo", seed=0))
+    root = tmp_path / "demo" / "dataset"
+    demo = LeRobotDataset("local/juicer_quickstart", root=root)
+    scene = JuicerEnv(task="peg_in_hole", robot="so100", obs_type="state")
+    scene.reset(seed=0)
+    np.testing.assert_allclose(demo.hf_dataset[0]["sim_state"], scene.get_state(), atol=1e-6)  # its scene
+    log = tmp_path / "replay.npz"
+    text = _ok(
+        _run(
+            tmp_path,
+            "lerobot-replay",
+            *ROBOT,
+            f"--robot.state_log={log}",
+            "--dataset.repo_id=local/juicer_quickstart",
+            f"--dataset.root={root}",
+            "--dataset.episode=0",
+            "--play_sounds=false",
+        )
+    )
+    [verdict] = json.loads(str(np.load(log)["scenes"]))
+    assert verdict["solved"] and verdict["unmet"] == [], verdict
+    assert re.search(r"scene seed 0 solved at t=[\d.]+ s", text)
