@@ -10,7 +10,9 @@ Any registered task runs, the tabletop domains' included (`--task drawer_crayon_
     .venv/bin/python benchmarks/bench_env.py --state-api --task mailbox --steps 300
 
 `--state-api` measures what success checks cost: a state-only env step against one `env.state()`
-snapshot plus the five ScalingUp predicates on names of the scene (target: under 10 % of a step).
+snapshot plus the five ScalingUp predicates on names of the scene (target: under 10 % of a step), in
+`--rounds` alternating rounds; the ratio is the median of the rounds' ratios. The step's own figure
+includes the snapshot and checks of the task's success evaluation.
 
     .venv/bin/python benchmarks/bench_env.py --noslip --steps 2000 --rounds 5
 
@@ -132,8 +134,9 @@ def report_noslip(args) -> None:
     print(f"the no-slip pass costs {1 - medians[scene] / off:.1%} of the step rate without it")
 
 
-def bench_state_api(steps: int, task: str, robot: str) -> dict[str, float]:
-    """Seconds per state-only env step, and per snapshot + the five predicates, on one settled scene."""
+def bench_state_api(steps: int, rounds: int, task: str, robot: str) -> dict[str, float | str]:
+    """Seconds per state-only env step, and per snapshot + the five predicates, on one settled scene;
+    the two are timed in alternating rounds (so a change of machine load hits both), median of rounds."""
     from lerobot_juicer.envs import state_api
     from lerobot_juicer.envs.env import JuicerEnv
 
@@ -157,23 +160,38 @@ def bench_state_api(steps: int, task: str, robot: str) -> dict[str, float]:
             state_api.check_deactivated(s, jointed)
 
     env.step(action)
-    t = time.perf_counter()
-    for _ in range(steps):
-        env.step(action)
-    step_s = (time.perf_counter() - t) / steps
-    t = time.perf_counter()
-    for _ in range(steps):
-        checks()
-    checks_s = (time.perf_counter() - t) / steps
-    return {"step_s": step_s, "checks_s": checks_s, "jointed": jointed or "none"}
+    checks()
+    step_s, checks_s = [], []
+    for _ in range(rounds):
+        t = time.perf_counter()
+        for _ in range(steps):
+            env.step(action)
+        step_s.append((time.perf_counter() - t) / steps)
+        t = time.perf_counter()
+        for _ in range(steps):
+            checks()
+        checks_s.append((time.perf_counter() - t) / steps)
+    env.close()
+    ratios = sorted(c / s for c, s in zip(checks_s, step_s, strict=True))
+    return {
+        "step_s": statistics.median(step_s),
+        "checks_s": statistics.median(checks_s),
+        "ratio": statistics.median(ratios),
+        "ratio_range": (ratios[0], ratios[-1]),
+        "jointed": jointed or "none",
+    }
 
 
 def report_state_api(args) -> None:
-    r = bench_state_api(args.steps, args.task, args.robot)
-    print(f"{args.task} on {args.robot}, obs_type=state, control at 30 fps, {args.steps} steps each")
+    r = bench_state_api(args.steps, args.rounds, args.task, args.robot)
+    print(
+        f"{args.task} on {args.robot}, obs_type=state, control at 30 fps; "
+        f"median of {args.rounds} alternating rounds of {args.steps} steps each"
+    )
     print(f"env step (physics + task evaluation): {1e3 * r['step_s']:.2f} ms")
     print(f"snapshot + 5 predicates (joint: {r['jointed']}): {1e3 * r['checks_s']:.3f} ms")
-    print(f"ratio: {r['checks_s'] / r['step_s']:.1%} of a step (target: under 10%)")
+    low, high = r["ratio_range"]
+    print(f"ratio: {r['ratio']:.1%} of a step, rounds {low:.1%}..{high:.1%} (target: under 10%)")
 
 
 def bench_aloha(python: str, size: int, steps: int) -> dict | None:
@@ -201,7 +219,7 @@ def main() -> None:
     parser.add_argument("--robot", default="so100")
     parser.add_argument("--aloha-python", default=None, help="python of a venv with gym-aloha installed")
     parser.add_argument("--noslip", action="store_true", help="compare state-only steps/s without no-slip")
-    parser.add_argument("--rounds", type=int, default=5, help="--noslip: alternating rounds per setting")
+    parser.add_argument("--rounds", type=int, default=5, help="--noslip/--state-api: alternating rounds")
     parser.add_argument("--state-api", action="store_true", help="cost of a snapshot + five predicates")
     args = parser.parse_args()
     if args.steps is None:

@@ -11,9 +11,10 @@ world. `snapshot` turns MjModel/MjData into an immutable `EnvState`; the `check_
 from __future__ import annotations
 
 import weakref
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
-from functools import cached_property
-from typing import TYPE_CHECKING, Literal
+from functools import cached_property, lru_cache
+from typing import TYPE_CHECKING, Literal, TypeVar
 
 import numpy as np
 
@@ -35,6 +36,9 @@ _KINDS: dict[int, JointKind] = {3: "revolute", 2: "prismatic", 0: "free", 1: "ba
 _SCALAR_KINDS = ("revolute", "prismatic")
 _WIDTH = {"revolute": 1, "prismatic": 1, "free": 7, "ball": 4}  # qpos entries per joint
 _CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+_UNIT_CORNERS = (_CORNERS + 1) / 2  # the same corners of the unit cube [0, 1]^3
+_KEY_CACHE_SIZE = 4096  # distinct spellings whose `_key` is remembered
+V = TypeVar("V")
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,61 +76,80 @@ class LinkState:
     position: np.ndarray
     quaternion: np.ndarray  # w, x, y, z
     rotation: np.ndarray  # 3x3, the same orientation
-    _table: _ContactTable = field(repr=False)
-    _kinematics: _Kinematics = field(repr=False)
+    _frame: _Frame = field(repr=False)
     _index: int = field(repr=False)
 
     @cached_property
     def velocity(self) -> np.ndarray:
         """Linear (world, at the body origin), then angular (world)."""
-        return self._kinematics.velocities[self._index]
+        return self._frame.velocities[self._index]
 
     @cached_property
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
         """(lo, hi) of the world axis-aligned box around this body's own geoms."""
-        lo, hi, _, _ = self._kinematics.boxes
+        lo, hi = self._frame.world_boxes
         return lo[self._index], hi[self._index]
 
     @cached_property
     def local_aabb(self) -> tuple[np.ndarray, np.ndarray]:
         """The same geoms' box in this body's frame."""
-        _, _, lo, hi = self._kinematics.boxes
-        return lo[self._index], hi[self._index]
+        boxes = self._frame.local_boxes
+        return boxes.lo[self._index], boxes.hi[self._index]
 
     @cached_property
     def contacts(self) -> tuple[Contact, ...]:
         """This link's active contacts at the snapshot's instant, normals pointing away from it."""
-        return self._table.of_link(self._index)
+        return self._frame.contacts.of_link(self._index)
+
+
+class _LazyMap(Mapping[str, V]):
+    """A read-only name -> state mapping whose values are built (once) on first access."""
+
+    __slots__ = ("_keys", "_build")
+
+    def __init__(self, keys: dict[str, int], build: Callable[[int], V]):
+        self._keys, self._build = keys, build
+
+    def __getitem__(self, name: str) -> V:
+        return self._build(self._keys[name])
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._keys)
+
+    def __len__(self) -> int:
+        return len(self._keys)
+
+    def __repr__(self) -> str:
+        return repr(dict(self.items()))
 
 
 @dataclass(frozen=True, eq=False)
 class ObjectState:
     name: str
-    links: dict[str, LinkState]  # body order; the root link first, named like the object
-    joints: dict[str, JointState]
+    links: Mapping[str, LinkState]  # body order; the root link first, named like the object
+    joints: Mapping[str, JointState]
 
 
 @dataclass(frozen=True, eq=False)
 class EnvState:
     """Everything the predicates read, taken at one instant."""
 
-    objects: dict[str, ObjectState]
+    objects: Mapping[str, ObjectState]  # body order
     ee_position: np.ndarray
     ee_rotation: np.ndarray  # 3x3, world
     gripper_closed: bool
     grasped: frozenset[str]  # names of free objects a gripper geom touches while the gripper is closed
     time: float
     index: SceneIndex = field(repr=False)
+    _frame: _Frame = field(repr=False)
 
     def link(self, name: str) -> LinkState:
-        ref = self.index.links[self.index.resolve(name)]
-        return self.objects[ref.object].links[ref.name]
+        return self._frame.link(self.index.resolve(name))
 
     def joint(self, name: str) -> JointState | None:
         """The joint that moves the named part (see `SceneIndex` for the rule), None when none does."""
         j = self.index.link_joint[self.index.resolve(name)]
-        ref = None if j is None else self.index.joints[j]
-        return None if ref is None else self.objects[ref.object].joints[ref.name]
+        return None if j is None else self._frame.joint(j)
 
     def names(self) -> list[str]:
         return self.index.names()
@@ -152,7 +175,15 @@ class _JointRef:
     limits: tuple[float, float] | None
 
 
+@lru_cache(maxsize=_KEY_CACHE_SIZE)
+def _cached_key(name: str) -> str:
+    return " ".join(name.replace("_", " ").casefold().split())
+
+
 def _key(name: str) -> str:
+    """The spelling names are compared in: casefolded, `_` read as a space, runs of spaces as one."""
+    if type(name) is str:
+        return _cached_key(name)
     return " ".join(name.replace("_", " ").casefold().split())
 
 
@@ -200,6 +231,7 @@ class SceneIndex:
             )
         self.link_bodies = np.array([ref.body for ref in self.links], dtype=int)
         self.geom_link = link_of_body[model.geom_bodyid]
+        self.geom_link_list: list[int] = self.geom_link.tolist()
         body_names = [model.body(int(b)).name for b in model.geom_bodyid]
         self.geom_robot_link = [n.removeprefix(ROBOT_PREFIX) for n in body_names]
         self.named_robot_geoms = np.array([n.startswith(ROBOT_PREFIX) for n in body_names], dtype=bool)
@@ -208,8 +240,39 @@ class SceneIndex:
         self.box_geoms = np.concatenate([np.arange(adr[i], adr[i] + num[i]) for i in w] or [[]]).astype(int)
         self.box_starts = 8 * np.concatenate([[0], np.cumsum(num[w])[:-1]]).astype(int)
         self.box_owner = np.repeat(w, 8 * num[w])  # link index of each box corner
+        self.link_roots = model.body_rootid[self.link_bodies]
+        self._index_geom_frames(model)
         self._index_joints(model, link_of_body)
         self._index_names(model)
+        self.object_links = {o: {self.links[i].name: i for i in m} for o, m in self.objects.items()}
+        self.object_joints: dict[str, dict[str, int]] = {o: {} for o in self.objects}
+        for j, ref in enumerate(self.joints):
+            self.object_joints[ref.object][ref.name] = j
+        self.object_names = list(self.objects)
+        self.object_order = {o: i for i, o in enumerate(self.objects)}
+        self.joint_ids = np.array([ref.joint_id for ref in self.joints], dtype=int)
+
+    def _index_geom_frames(self, model: mujoco.MjModel) -> None:
+        """Each box geom's pose in its body's frame; a compiled model keeps these fixed (`geom_aabb`,
+        which a scene may swap, is read per snapshot)."""
+        import mujoco
+
+        geoms = self.box_geoms
+        rot = np.zeros((len(geoms), 9))
+        for k, g in enumerate(geoms.tolist()):
+            mujoco.mju_quat2Mat(rot[k], model.geom_quat[g])
+        self.geom_rot = rot.reshape(-1, 3, 3)
+        self.geom_pos = model.geom_pos[geoms].copy()
+        self._local_boxes: tuple[bytes, _LocalBoxes] | None = None
+
+    def local_boxes(self, aabb: np.ndarray) -> _LocalBoxes:
+        """The links' boxes in their body frames for `aabb` (`geom_aabb` of `box_geoms`); the last
+        result is kept and returned again while `aabb` is unchanged."""
+        key = aabb.tobytes()
+        cached = self._local_boxes
+        if cached is None or cached[0] != key:
+            cached = self._local_boxes = (key, _LocalBoxes.of(self, aabb))
+        return cached[1]
 
     def _index_joints(self, model: mujoco.MjModel, link_of_body: np.ndarray) -> None:
         self.joints: list[_JointRef] = []
@@ -286,6 +349,33 @@ class SceneIndex:
         return list(self._all)
 
 
+@dataclass(frozen=True)
+class _LocalBoxes:
+    """Per link, the box (lo, hi) around its own geoms in its body frame (no geoms: zeros) and that box's
+    8 corners; per geom, its 8 box corners in its body's frame (rows grouped by link)."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    box_corners: np.ndarray  # (link, corner, xyz)
+    geom_corners: np.ndarray  # (8 * geom, xyz)
+    lo_list: list[list[float]]
+    hi_list: list[list[float]]
+
+    @classmethod
+    def of(cls, index: SceneIndex, aabb: np.ndarray) -> _LocalBoxes:
+        lo, hi = np.zeros((len(index.links), 3)), np.zeros((len(index.links), 3))
+        corners = np.zeros((0, 3))
+        if len(index.box_geoms):
+            corners = aabb[:, None, :3] + aabb[:, None, 3:] * _CORNERS  # (geom, corner, xyz), geom frame
+            corners = (corners @ index.geom_rot.transpose(0, 2, 1) + index.geom_pos[:, None]).reshape(-1, 3)
+            w, starts = index.links_with_geoms, index.box_starts
+            lo[w], hi[w] = np.minimum.reduceat(corners, starts), np.maximum.reduceat(corners, starts)
+        box = lo[:, None] + (hi - lo)[:, None] * _UNIT_CORNERS
+        for array in (lo, hi, box, corners):
+            array.flags.writeable = False
+        return cls(lo, hi, box, corners, lo.tolist(), hi.tolist())
+
+
 def _mask(mask: np.ndarray, model: mujoco.MjModel, what: str) -> np.ndarray:
     mask = np.asarray(mask)
     if mask.shape != (model.ngeom,) or mask.dtype != bool:
@@ -293,116 +383,153 @@ def _mask(mask: np.ndarray, model: mujoco.MjModel, what: str) -> np.ndarray:
     return mask
 
 
-def _boxes(
-    model: mujoco.MjModel, data: mujoco.MjData | _Kinematics, index: SceneIndex
-) -> tuple[np.ndarray, ...]:
-    """(lo, hi) per link around its own geoms, in world axes and in its body frame (no geoms: its origin)."""
-    bodies = index.link_bodies
-    lo, local_lo = data.xpos[bodies].copy(), np.zeros((len(bodies), 3))
-    hi, local_hi = lo.copy(), local_lo.copy()
-    geoms = index.box_geoms
-    if len(geoms):
-        aabb = model.geom_aabb[geoms]
-        corners = aabb[:, None, :3] + aabb[:, None, 3:] * _CORNERS
-        world = corners @ data.geom_xmat[geoms].reshape(-1, 3, 3).transpose(0, 2, 1)
-        world = (world + data.geom_xpos[geoms][:, None]).reshape(-1, 3)
-        owner = bodies[index.box_owner]  # body of each corner row
-        local = ((world - data.xpos[owner])[:, None, :] @ data.xmat[owner].reshape(-1, 3, 3))[:, 0]
-        w, starts = index.links_with_geoms, index.box_starts
-        lo[w], hi[w] = np.minimum.reduceat(world, starts), np.maximum.reduceat(world, starts)
-        local_lo[w] = np.minimum.reduceat(local, starts)
-        local_hi[w] = np.maximum.reduceat(local, starts)
-    return lo, hi, local_lo, local_hi
-
-
-def _velocities(model: mujoco.MjModel, data: mujoco.MjData | _Kinematics, index: SceneIndex) -> np.ndarray:
-    """(linear at the body origin, angular), world axes, from the com-based `cvel`."""
-    bodies = index.link_bodies
-    cvel = data.cvel[bodies]
-    offset = data.xpos[bodies] - data.subtree_com[model.body_rootid[bodies]]
-    w = cvel[:, :3]
-    cross = w[:, [1, 2, 0]] * offset[:, [2, 0, 1]] - w[:, [2, 0, 1]] * offset[:, [1, 2, 0]]
-    return np.hstack([cvel[:, 3:] + cross, w])
-
-
-class _Kinematics:
-    """The frames a snapshot was taken at (copied), with boxes and velocities computed on first use."""
-
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, index: SceneIndex):
-        self.model, self.index = model, index
-        self.xpos, self.xmat = data.xpos.copy(), data.xmat.copy()
-        self.geom_xpos, self.geom_xmat = data.geom_xpos.copy(), data.geom_xmat.copy()
-        self.cvel, self.subtree_com = data.cvel.copy(), data.subtree_com.copy()
-
-    @cached_property
-    def boxes(self) -> tuple[np.ndarray, ...]:
-        arrays = _boxes(self.model, self, self.index)
-        for array in arrays:
-            array.flags.writeable = False
-        return arrays
-
-    @cached_property
-    def velocities(self) -> np.ndarray:
-        velocity = _velocities(self.model, self, self.index)
-        velocity.flags.writeable = False
-        return velocity
+def _frozen(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array
 
 
 class _ContactTable:
-    """A snapshot's active contacts as arrays; `Contact` objects are made per link on first use, so a
-    check that reads two links does not pay for every contact in the scene."""
+    """A snapshot's active contacts that involve an object; `Contact` objects are made per link on first
+    use, so a check that reads two links does not pay for every contact in the scene."""
 
-    def __init__(self, data: mujoco.MjData, index: SceneIndex, robot: np.ndarray):
-        con = data.contact
-        geoms = con.geom
-        sides = index.geom_link[geoms]
-        keep = np.flatnonzero((con.exclude == 0) & (sides.max(axis=1) >= 0) & (geoms.min(axis=1) >= 0))
-        self.geoms, self.sides = geoms[keep], sides[keep]
-        self.positions, self.normals = con.pos[keep], con.frame[keep, :3]  # normals as seen from geom1
-        for array in (self.positions, self.normals):
-            array.flags.writeable = False
+    def __init__(self, copied: tuple, index: SceneIndex, robot: np.ndarray):
+        geoms, exclude, self.positions, self.normals = copied  # normals as seen from geom1
+        link = index.geom_link_list
+        # Per kept contact: its row, the links of sides 0 and 1 (-1: not an object), their geoms.
+        self.rows = [
+            (row, link[g0], link[g1], g0, g1)
+            for row, ((g0, g1), ex) in enumerate(zip(geoms, exclude, strict=True))
+            if ex == 0 and g0 >= 0 and g1 >= 0 and (link[g0] >= 0 or link[g1] >= 0)
+        ]
         self.index, self.robot = index, robot
+        self._sides: dict[int, list[tuple[int, float, str, str]]] = {}
 
     def touched(self, gripper: np.ndarray) -> set[str]:
         """Free objects that a gripper geom touches."""
         links, free = self.index.links, self.index.free_object_geom
         out = set()
-        for col, other in ((0, 1), (1, 0)):
-            rows = (self.sides[:, col] >= 0) & gripper[self.geoms[:, other]] & free[self.geoms[:, col]]
-            out.update(links[i].object for i in self.sides[rows, col].tolist())
+        for _, s0, s1, g0, g1 in self.rows:
+            if s0 >= 0 and gripper[g1] and free[g0]:
+                out.add(links[s0].object)
+            if s1 >= 0 and gripper[g0] and free[g1]:
+                out.add(links[s1].object)
         return out
 
+    def sides_of(self, link: int) -> list[tuple[int, float, str, str]]:
+        """(row, sign, other object, other link) of each contact of `link`: those with it on side 0 in
+        contact order (sign 1), then those with it on side 1 (sign -1, the normal flipped)."""
+        sides = self._sides.get(link)
+        if sides is None:
+            links, index = self.index.links, self.index
+            sides = self._sides[link] = []
+            for col, sign in ((1, 1.0), (2, -1.0)):
+                for entry in self.rows:
+                    if entry[col] != link:
+                        continue
+                    other, other_geom = entry[3 - col], entry[5 - col]
+                    if other >= 0:
+                        obj, name = links[other].object, links[other].name
+                    elif self.robot[other_geom]:
+                        obj, name = ROBOT, index.geom_robot_link[other_geom]
+                    else:
+                        obj, name = WORLD, WORLD
+                    sides.append((entry[0], sign, obj, name))
+        return sides
+
     def of_link(self, link: int) -> tuple[Contact, ...]:
-        links, index = self.index.links, self.index
-        out = []
-        for col, other_col, sign in ((0, 1, 1.0), (1, 0, -1.0)):
-            for row in np.flatnonzero(self.sides[:, col] == link).tolist():
-                other, other_geom = int(self.sides[row, other_col]), int(self.geoms[row, other_col])
-                if other >= 0:
-                    obj, name = links[other].object, links[other].name
-                elif self.robot[other_geom]:
-                    obj, name = ROBOT, index.geom_robot_link[other_geom]
-                else:
-                    obj, name = WORLD, WORLD
-                normal = self.normals[row] if sign > 0 else -self.normals[row]
-                normal.flags.writeable = False
-                out.append(Contact(links[link].name, name, obj, self.positions[row], normal))
-        return tuple(out)
-
-
-def _joint_states(data: mujoco.MjData, index: SceneIndex) -> dict[str, dict[str, JointState]]:
-    per_object: dict[str, dict[str, JointState]] = {obj: {} for obj in index.objects}
-    ids = [ref.joint_id for ref in index.joints]
-    axes, anchors = data.xaxis[ids], data.xanchor[ids]
-    axes.flags.writeable = anchors.flags.writeable = False
-    for i, ref in enumerate(index.joints):
-        value = data.qpos[ref.qposadr : ref.qposadr + _WIDTH[ref.kind]].copy()
-        value = float(value[0]) if len(value) == 1 else value
-        low, high = ref.limits if ref.limits is not None else (None, None)
-        per_object[ref.object][ref.name] = JointState(
-            ref.name, ref.kind, low, high, value, axes[i], anchors[i], ref.link
+        name = self.index.links[link].name
+        return tuple(
+            Contact(
+                name,
+                other,
+                obj,
+                self.positions[row],
+                self.normals[row] if sign > 0 else _frozen(-self.normals[row]),
+            )
+            for row, sign, obj, other in self.sides_of(link)
         )
-    return per_object
+
+
+class _Frame:
+    """The MjData values one snapshot copied, and the states built from them, each once, on first use."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, index: SceneIndex, robot: np.ndarray):
+        bodies, joints = index.link_bodies, index.joint_ids
+        self.index, self.robot = index, robot
+        self.pos, self.quat = _frozen(data.xpos.take(bodies, 0)), _frozen(data.xquat.take(bodies, 0))
+        self.mat = _frozen(data.xmat.take(bodies, 0).reshape(-1, 3, 3))
+        self.cvel, self.com = data.cvel.take(bodies, 0), data.subtree_com.take(index.link_roots, 0)
+        self.geom_aabb = model.geom_aabb.take(index.box_geoms, 0)
+        self.qpos = data.qpos.copy()
+        self.axes, self.anchors = _frozen(data.xaxis.take(joints, 0)), _frozen(data.xanchor.take(joints, 0))
+        con = data.contact
+        self.copied_contacts = (
+            con.geom.tolist(),
+            con.exclude.tolist(),
+            _frozen(con.pos.copy()),
+            _frozen(con.frame[:, :3].copy()),
+        )
+        self._links: list[LinkState | None] = [None] * len(index.links)
+        self._joints: list[JointState | None] = [None] * len(index.joints)
+        self._objects: list[ObjectState | None] = [None] * len(index.objects)
+
+    def link(self, i: int) -> LinkState:
+        state = self._links[i]
+        if state is None:
+            ref = self.index.links[i]
+            state = LinkState(ref.name, ref.object, ref.body, self.pos[i], self.quat[i], self.mat[i], self, i)
+            self._links[i] = state
+        return state
+
+    def joint(self, j: int) -> JointState:
+        state = self._joints[j]
+        if state is None:
+            ref = self.index.joints[j]
+            value = self.qpos[ref.qposadr : ref.qposadr + _WIDTH[ref.kind]].copy()
+            value = float(value[0]) if len(value) == 1 else value
+            low, high = ref.limits if ref.limits is not None else (None, None)
+            state = JointState(ref.name, ref.kind, low, high, value, self.axes[j], self.anchors[j], ref.link)
+            self._joints[j] = state
+        return state
+
+    def object(self, o: int) -> ObjectState:
+        state = self._objects[o]
+        if state is None:
+            name = self.index.object_names[o]
+            links = _LazyMap(self.index.object_links[name], self.link)
+            state = ObjectState(name, links, _LazyMap(self.index.object_joints[name], self.joint))
+            self._objects[o] = state
+        return state
+
+    @cached_property
+    def contacts(self) -> _ContactTable:
+        table = _ContactTable(self.copied_contacts, self.index, self.robot)
+        del self.copied_contacts
+        return table
+
+    @cached_property
+    def local_boxes(self) -> _LocalBoxes:
+        return self.index.local_boxes(self.geom_aabb)
+
+    @cached_property
+    def world_boxes(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) per link around its own geoms in world axes (no geoms: its origin)."""
+        lo, hi = self.pos.copy(), self.pos.copy()
+        corners = self.local_boxes.geom_corners
+        if len(corners):
+            owner = self.index.box_owner
+            world = np.einsum("nij,nj->ni", self.mat[owner], corners) + self.pos[owner]
+            w, starts = self.index.links_with_geoms, self.index.box_starts
+            lo[w], hi[w] = np.minimum.reduceat(world, starts), np.maximum.reduceat(world, starts)
+        return _frozen(lo), _frozen(hi)
+
+    @cached_property
+    def velocities(self) -> np.ndarray:
+        """(linear at the body origin, angular), world axes, from the com-based `cvel`."""
+        offset = self.pos - self.com
+        w = self.cvel[:, :3]
+        cross = w[:, [1, 2, 0]] * offset[:, [2, 0, 1]] - w[:, [2, 0, 1]] * offset[:, [1, 2, 0]]
+        return _frozen(np.hstack([self.cvel[:, 3:] + cross, w]))
 
 
 def snapshot(
@@ -418,42 +545,30 @@ def snapshot(
 
     `gripper_geoms` and `robot_geoms` are bool masks over geoms; geoms of `robot/` bodies count as robot
     too. An object is grasped when the gripper is closed and a gripper geom touches one of its geoms while
-    its root body has a free joint.
+    its root body has a free joint. Everything is copied here; objects, links, joints, contacts, boxes
+    and velocities are built from the copies when first read.
     """
     index = SceneIndex.for_model(model)
     gripper = _mask(gripper_geoms, model, "gripper_geoms")
     robot = _mask(robot_geoms, model, "robot_geoms") | index.named_robot_geoms
     if not 0 <= ee_site < model.nsite:
         raise ValueError(f"ee_site must be a site id in 0..{model.nsite - 1}, got {ee_site}")
-    kinematics = _Kinematics(model, data, index)
-    bodies = index.link_bodies
-    pos, quat, mat = data.xpos[bodies], data.xquat[bodies], data.xmat[bodies].reshape(-1, 3, 3)
-    for array in (pos, quat, mat):
-        array.flags.writeable = False
-    table = _ContactTable(data, index, robot)
-    touched = table.touched(gripper) if gripper_closed else set()
-    joints = _joint_states(data, index)
-    objects = {}
-    for obj, members in index.objects.items():
-        links = {}
-        for i in members:
-            ref = index.links[i]
-            links[ref.name] = LinkState(
-                ref.name, obj, ref.body, pos[i], quat[i], mat[i], table, kinematics, i
-            )
-        objects[obj] = ObjectState(obj, links, joints[obj])
+    frame = _Frame(model, data, index, robot)
+    grasped = frozenset(frame.contacts.touched(gripper)) if gripper_closed else frozenset()
     ee = (data.site_xpos[ee_site].copy(), data.site_xmat[ee_site].reshape(3, 3).copy())
-    grasped = frozenset(touched)
-    return EnvState(objects, *ee, bool(gripper_closed), grasped, float(data.time), index)
+    objects = _LazyMap(index.object_order, frame.object)
+    return EnvState(objects, *ee, bool(gripper_closed), grasped, float(data.time), index, frame)
 
 
-def _contacts_between(state: EnvState, a: str, b: str) -> list[Contact]:
-    """Contacts on link(a) whose other side is link(b); `b` may also be "world" or "robot"."""
-    link = state.link(a)
+def _contacts_between(state: EnvState, a: str, b: str) -> list[tuple[int, float]]:
+    """(row, sign) in the contact table of the contacts on link(a) whose other side is link(b); `b` may
+    also be "world" or "robot". The same contacts, in the same order, as `link(a).contacts` filtered."""
+    link = state.index.resolve(a)
+    sides = state._frame.contacts.sides_of(link)
     if state.index.try_resolve(b) is None and _key(b) in (WORLD, ROBOT):
-        return [c for c in link.contacts if c.other_object == _key(b)]
-    other = state.link(b)
-    return [c for c in link.contacts if c.other_link == other.name and c.other_object == other.object]
+        return [(row, sign) for row, sign, obj, _ in sides if obj == _key(b)]
+    other = state.index.links[state.index.resolve(b)]
+    return [(row, sign) for row, sign, obj, name in sides if name == other.name and obj == other.object]
 
 
 def check_contact(state: EnvState, a: str, b: str) -> bool:
@@ -502,9 +617,23 @@ def check_on_top_of(
     contacts = _contacts_between(state, top, bottom)
     if not contacts:
         return False
-    up_unit = np.asarray(up, dtype=float) / np.linalg.norm(up)
-    # On top's contacts the normal points from top toward bottom, hence the minus sign.
-    return float(np.mean([-(c.normal @ up_unit) for c in contacts])) > threshold
+    normals = state._frame.contacts.normals
+    dots = (normals[[row for row, _ in contacts]] @ _unit(up)).tolist()
+    # `sign * normal` points from top toward bottom, hence the minus sign.
+    return sum(-sign * dot for (_, sign), dot in zip(contacts, dots, strict=True)) / len(contacts) > threshold
+
+
+@lru_cache(maxsize=64)
+def _cached_unit(up: tuple) -> np.ndarray:
+    return _frozen(np.asarray(up, dtype=float) / np.linalg.norm(up))
+
+
+def _unit(up: Vec3 | np.ndarray) -> np.ndarray:
+    """`up` scaled to unit length (a zero vector gives NaNs, which no threshold passes)."""
+    try:
+        return _cached_unit(tuple(up))
+    except TypeError:  # elements that do not hash
+        return np.asarray(up, dtype=float) / np.linalg.norm(up)
 
 
 def containment(state: EnvState, containee: str, container: str) -> float:
@@ -514,16 +643,16 @@ def containment(state: EnvState, containee: str, container: str) -> float:
     corners that a world-aligned box adds around the container.
     """
     inner, outer = state.link(containee), state.link(container)
-    lo, hi = inner.local_aabb
-    world = (lo + (hi - lo) * (_CORNERS + 1) / 2) @ inner.rotation.T + inner.position
+    boxes = state._frame.local_boxes
+    world = boxes.box_corners[inner._index] @ inner.rotation.T + inner.position
     framed = (world - outer.position) @ outer.rotation
-    lo_a, hi_a = framed.min(axis=0), framed.max(axis=0)
-    lo_b, hi_b = outer.local_aabb
-    volume = float(np.prod(hi_a - lo_a))
+    lo_a, hi_a = framed.min(axis=0).tolist(), framed.max(axis=0).tolist()
+    lo_b, hi_b = boxes.lo_list[outer._index], boxes.hi_list[outer._index]
+    volume = (hi_a[0] - lo_a[0]) * (hi_a[1] - lo_a[1]) * (hi_a[2] - lo_a[2])
     if volume <= 0.0:
         raise ValueError(f"part {containee!r} has a flat or empty box and cannot be inside anything")
-    overlap = np.clip(np.minimum(hi_a, hi_b) - np.maximum(lo_a, lo_b), 0.0, None)
-    return float(np.prod(overlap)) / volume
+    overlap = [max(min(hi_a[k], hi_b[k]) - max(lo_a[k], lo_b[k]), 0.0) for k in range(3)]
+    return overlap[0] * overlap[1] * overlap[2] / volume
 
 
 def check_inside(state: EnvState, containee: str, container: str, threshold: float = CONTAINMENT) -> bool:

@@ -324,6 +324,59 @@ def test_velocity_is_linear_at_the_body_origin_then_angular():
     assert np.linalg.norm(state.link("lid handle").velocity[:3]) > 0.05
 
 
+def _read_all(state):
+    """Every value a snapshot builds on first use, as plain lists."""
+    links = [state.link(n) for n in ("table", "red block", "drawer", "lid handle")]
+    joints = [state.joint("drawer"), state.joint("lid"), state.objects["red block"].joints["red block joint"]]
+    return {
+        "links": [
+            (link.position.tolist(), link.velocity.tolist(), np.r_[*link.aabb, *link.local_aabb].tolist())
+            for link in links
+        ],
+        "joints": [np.atleast_1d(j.value).tolist() + j.axis.tolist() + j.position.tolist() for j in joints],
+        "contacts": [(c.other_link, c.position.tolist(), c.normal.tolist()) for c in links[1].contacts],
+        "checks": (
+            check_on_top_of(state, "red block", "table"),
+            check_activated(state, "drawer"),
+            containment(state, "red block", "table"),
+        ),
+    }
+
+
+def test_a_snapshot_read_after_the_simulation_moved_on_shows_its_own_instant():
+    model, data = _articulated()
+    _settle(model, data)
+    before = _read_all(_state(model, data))
+    unread = _state(model, data)  # nothing of it is read until the scene has changed
+    _set(model, data, "part/cab/drawer_slide", 0.19)
+    _place(model, data, "part/red_block", [0.2, -0.1, 0.3])
+    data.qvel[model.body("part/red_block").dofadr[0]] = 0.5
+    mujoco.mj_forward(model, data)
+    assert _read_all(unread) == before
+    after = _read_all(_state(model, data))
+    assert after["checks"][:2] == (False, True) and before["checks"][:2] == (True, False)
+    assert after["contacts"] == [] and after["links"][1] != before["links"][1]
+    for array in (unread.link("drawer").position, unread.joint("lid").axis, unread.link("table").aabb[0]):
+        assert not array.flags.writeable
+
+
+def test_local_boxes_follow_a_geom_aabb_swapped_after_compiling():
+    model, data = _articulated()
+    geom = model.body("part/red_block").geomadr[0]
+    old = _state(model, data)
+    saved = model.geom_aabb[geom].copy()
+    model.geom_aabb[geom, 3:] *= 2  # a scene may swap a geom's box, as the transport toys do
+    grown = _state(model, data)
+    np.testing.assert_allclose(grown.link("red block").local_aabb, [[-0.04] * 3, [0.04] * 3], atol=1e-12)
+    np.testing.assert_allclose(old.link("red block").local_aabb, [[-0.02] * 3, [0.02] * 3], atol=1e-12)
+    model.geom_aabb[geom] = saved
+    np.testing.assert_allclose(
+        _state(model, data).link("red block").aabb[1] - data.xpos[model.body("part/red_block").id],
+        [0.02] * 3,
+        atol=1e-12,
+    )
+
+
 def _containers():
     """A 16x16x8 cm open box, a 0.25 m tall mailbox shell and the same box yawed 36°, on the table."""
     spec = _new_spec()
