@@ -11,8 +11,8 @@ Any registered task runs, the tabletop domains' included (`--task drawer_crayon_
 
 `--state-api` measures what success checks cost: a state-only env step against one `env.state()`
 snapshot plus the five ScalingUp predicates on names of the scene (target: under 10 % of a step), in
-`--rounds` alternating rounds; the ratio is the median of the rounds' ratios. The step's own figure
-includes the snapshot and checks of the task's success evaluation.
+`--rounds` alternating rounds of thread CPU time; the ratio is the median of the rounds' ratios. The
+step's own figure includes the snapshot and checks of the task's success evaluation.
 
     .venv/bin/python benchmarks/bench_env.py --noslip --steps 2000 --rounds 5
 
@@ -136,7 +136,8 @@ def report_noslip(args) -> None:
 
 def bench_state_api(steps: int, rounds: int, task: str, robot: str) -> dict[str, float | str]:
     """Seconds per state-only env step, and per snapshot + the five predicates, on one settled scene;
-    the two are timed in alternating rounds (so a change of machine load hits both), median of rounds."""
+    the two are timed in alternating rounds as CPU time of this thread (MuJoCo steps in it), so that on a
+    shared machine neither waiting for a core nor a change of load between rounds counts."""
     from lerobot_juicer.envs import state_api
     from lerobot_juicer.envs.env import JuicerEnv
 
@@ -163,14 +164,14 @@ def bench_state_api(steps: int, rounds: int, task: str, robot: str) -> dict[str,
     checks()
     step_s, checks_s = [], []
     for _ in range(rounds):
-        t = time.perf_counter()
+        t = time.thread_time()
         for _ in range(steps):
             env.step(action)
-        step_s.append((time.perf_counter() - t) / steps)
-        t = time.perf_counter()
+        step_s.append((time.thread_time() - t) / steps)
+        t = time.thread_time()
         for _ in range(steps):
             checks()
-        checks_s.append((time.perf_counter() - t) / steps)
+        checks_s.append((time.thread_time() - t) / steps)
     env.close()
     ratios = sorted(c / s for c, s in zip(checks_s, step_s, strict=True))
     return {

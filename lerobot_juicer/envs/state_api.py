@@ -404,6 +404,10 @@ class _ContactTable:
         self.index, self.robot = index, robot
         self._sides: dict[int, list[tuple[int, float, str, str]]] = {}
 
+    @cached_property
+    def normal_lists(self) -> list[list[float]]:
+        return self.normals.tolist()
+
     def touched(self, gripper: np.ndarray) -> set[str]:
         """Free objects that a gripper geom touches."""
         links, free = self.index.links, self.index.free_object_geom
@@ -582,27 +586,29 @@ def check_contact(state: EnvState, a: str, b: str) -> bool:
     return bool(_contacts_between(state, a, b))
 
 
-def _scalar_joint(state: EnvState, name: str) -> JointState:
-    joint = state.joint(name)
-    if joint is None:
-        index = state.index
+def _scalar_joint(state: EnvState, name: str) -> tuple[float, float, float]:
+    """(value, low, high) of the joint moving `name`, read from the snapshot's copies."""
+    index = state.index
+    j = index.link_joint[index.resolve(name)]
+    if j is None:
         movable = [n for i, n in enumerate(index.preferred) if index.link_joint[i] is not None]
         raise ValueError(f"part {name!r} has no joint; parts with joints: {', '.join(movable) or 'none'}")
-    if joint.low is None or joint.high is None or joint.high <= joint.low:
-        raise ValueError(f"joint {joint.name!r} of part {name!r} has no range to be activated in")
-    return joint
+    ref = index.joints[j]  # revolute or prismatic: `link_joint` names no other kind
+    if ref.limits is None or ref.limits[1] <= ref.limits[0]:
+        raise ValueError(f"joint {ref.name!r} of part {name!r} has no range to be activated in")
+    return float(state._frame.qpos[ref.qposadr]), *ref.limits
 
 
 def check_activated(state: EnvState, name: str) -> bool:
     """Whether the joint moving `name` is within 20 % of its range from its high end (opened, pressed)."""
-    joint = _scalar_joint(state, name)
-    return abs(joint.high - joint.value) < ACTIVATION_FRACTION * (joint.high - joint.low)
+    value, low, high = _scalar_joint(state, name)
+    return abs(high - value) < ACTIVATION_FRACTION * (high - low)
 
 
 def check_deactivated(state: EnvState, name: str) -> bool:
     """Whether the joint moving `name` is within 20 % of its range from its low end (closed, released)."""
-    joint = _scalar_joint(state, name)
-    return abs(joint.value - joint.low) < ACTIVATION_FRACTION * (joint.high - joint.low)
+    value, low, high = _scalar_joint(state, name)
+    return abs(value - low) < ACTIVATION_FRACTION * (high - low)
 
 
 check_opened = check_activated
@@ -617,23 +623,26 @@ def check_on_top_of(
     contacts = _contacts_between(state, top, bottom)
     if not contacts:
         return False
-    normals = state._frame.contacts.normals
-    dots = (normals[[row for row, _ in contacts]] @ _unit(up)).tolist()
+    normals = state._frame.contacts.normal_lists
+    ux, uy, uz = _unit(up)
     # `sign * normal` points from top toward bottom, hence the minus sign.
-    return sum(-sign * dot for (_, sign), dot in zip(contacts, dots, strict=True)) / len(contacts) > threshold
+    dots = [
+        -sign * (normals[row][0] * ux + normals[row][1] * uy + normals[row][2] * uz) for row, sign in contacts
+    ]
+    return sum(dots) / len(dots) > threshold
 
 
 @lru_cache(maxsize=64)
-def _cached_unit(up: tuple) -> np.ndarray:
-    return _frozen(np.asarray(up, dtype=float) / np.linalg.norm(up))
+def _cached_unit(up: tuple) -> tuple[float, float, float]:
+    return tuple((np.asarray(up, dtype=float) / np.linalg.norm(up)).tolist())
 
 
-def _unit(up: Vec3 | np.ndarray) -> np.ndarray:
+def _unit(up: Vec3 | np.ndarray) -> tuple[float, float, float]:
     """`up` scaled to unit length (a zero vector gives NaNs, which no threshold passes)."""
     try:
         return _cached_unit(tuple(up))
     except TypeError:  # elements that do not hash
-        return np.asarray(up, dtype=float) / np.linalg.norm(up)
+        return tuple((np.asarray(up, dtype=float) / np.linalg.norm(up)).tolist())
 
 
 def containment(state: EnvState, containee: str, container: str) -> float:
@@ -642,12 +651,13 @@ def containment(state: EnvState, containee: str, container: str) -> float:
     For an axis-aligned container this is the world-AABB ratio; for a yawed one it leaves out the
     corners that a world-aligned box adds around the container.
     """
-    inner, outer = state.link(containee), state.link(container)
-    boxes = state._frame.local_boxes
-    world = boxes.box_corners[inner._index] @ inner.rotation.T + inner.position
-    framed = (world - outer.position) @ outer.rotation
+    inner, outer = state.index.resolve(containee), state.index.resolve(container)
+    frame = state._frame
+    boxes = frame.local_boxes
+    world = boxes.box_corners[inner] @ frame.mat[inner].T + frame.pos[inner]
+    framed = (world - frame.pos[outer]) @ frame.mat[outer]
     lo_a, hi_a = framed.min(axis=0).tolist(), framed.max(axis=0).tolist()
-    lo_b, hi_b = boxes.lo_list[outer._index], boxes.hi_list[outer._index]
+    lo_b, hi_b = boxes.lo_list[outer], boxes.hi_list[outer]
     volume = (hi_a[0] - lo_a[0]) * (hi_a[1] - lo_a[1]) * (hi_a[2] - lo_a[2])
     if volume <= 0.0:
         raise ValueError(f"part {containee!r} has a flat or empty box and cannot be inside anything")
