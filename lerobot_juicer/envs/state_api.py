@@ -349,7 +349,7 @@ class SceneIndex:
         return list(self._all)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class _LocalBoxes:
     """Per link, the box (lo, hi) around its own geoms in its body frame (no geoms: zeros) and that box's
     8 corners; per geom, its 8 box corners in its body's frame (rows grouped by link)."""
