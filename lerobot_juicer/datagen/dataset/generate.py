@@ -284,6 +284,8 @@ class _Progress:
         self.totals = GenerationReport(
             root=Path(), episodes_failed=failed, attempts=attempts, successes=successes
         )
+        # Node and step retries of the kept episodes whose producer reports them (metadata "retries").
+        self.retries, self.reporting = 0, 0
         self.start = time.perf_counter()
         self.bar = tqdm(total=todo, desc=generator, unit="ep")
 
@@ -297,10 +299,20 @@ class _Progress:
         t.episodes_failed += kind == "failed"
         for r in meta.get("reasons", []):
             t.failure_reasons[r] = t.failure_reasons.get(r, 0) + 1
+        if isinstance(meta.get("retries"), int):
+            self.retries += meta["retries"]
+            self.reporting += 1
         self.bar.update(1)
-        self.bar.set_postfix(
-            success=f"{t.success_rate:.0%}", fps=f"{t.frames / (time.perf_counter() - self.start):.0f}"
-        )
+        self.bar.set_postfix(self.postfix())
+
+    def postfix(self) -> dict[str, str]:
+        """The bar's fields: success rate, retries per kept episode (where reported), frames per second."""
+        t = self.totals
+        fields = {"success": f"{t.success_rate:.0%}"}
+        if self.reporting:
+            fields["retries"] = f"{self.retries / self.reporting:.1f}/ep"
+        fields["fps"] = f"{t.frames / (time.perf_counter() - self.start):.0f}"
+        return fields
 
     def close(self) -> None:
         self.bar.close()
