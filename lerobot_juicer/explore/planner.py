@@ -45,6 +45,11 @@ def prompt(name: str) -> str:
     return (PROMPTS / f"{name}.txt").read_text().rstrip("\n")
 
 
+def success_prompt(description: str, state: EnvState) -> str:
+    """The success-code prompt of a node; the reply continues it after `def`, up to `SUCCESS_STOP`."""
+    return f"{prompt('success')}\n\n# robot task: {description}\n{scene_tree(state, line_prefix='# ')}\ndef"
+
+
 def _query(base: str, task: str, scene: str, suffix: str) -> str:
     return f"{prompt(base)}\n#\ntask: {task}\nscene:\n{scene}\n{suffix}"
 
@@ -78,12 +83,17 @@ class LLMPlanner:
         return self._node(instruction, state, scene, depth=0)
 
     # ------------------------------------------------------------------ recursion
-    def _node(self, query: str, state: EnvState, scene: str, depth: int) -> TaskNode:
+    def describe(self, query: str, scene: str, depth: int = 0) -> tuple[str, str]:
+        """(the node's description, its core without the "with ..." phrase): the core rewritten to be
+        specific at the root (and at every node with `rewrite_every_node`), the phrase put back."""
         phrase, core = split_state_phrase(query)
         if depth == 0 or self.config.rewrite_every_node:
             core = self._ask(_query("rewrite", core, scene, "reasoning:"), parse_rewrite)
-        description = f"{phrase}, {core}" if phrase else core
-        check, code = self._success_check(description, state, scene)
+        return (f"{phrase}, {core}" if phrase else core), core
+
+    def _node(self, query: str, state: EnvState, scene: str, depth: int) -> TaskNode:
+        description, core = self.describe(query, scene, depth)
+        check, code = self._success_check(description, state)
         record = {"description": description, "depth": depth, "check_code": code}
         self.record.nodes.append(record)
         if depth < self.config.max_depth:
@@ -102,10 +112,8 @@ class LLMPlanner:
         record["action"] = action.to_dict()
         return TaskNode(description, check, code, action=action)
 
-    def _success_check(self, description: str, state: EnvState, scene: str):
-        text = (
-            f"{prompt('success')}\n\n# robot task: {description}\n{scene_tree(state, line_prefix='# ')}\ndef"
-        )
+    def _success_check(self, description: str, state: EnvState):
+        text = success_prompt(description, state)
         names = state.names()
 
         def compile_reply(reply: str):
