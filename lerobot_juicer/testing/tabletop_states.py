@@ -82,16 +82,6 @@ def settle(env: JuicerEnv, seconds: float) -> EnvState:
     return env.state()
 
 
-def edited(env: JuicerEnv, edit: Callable[[], None], seconds: float = 1.0) -> EnvState:
-    """The settled state after `edit` on the reset scene (restored first)."""
-    env.set_state(_RESET[id(env)])
-    edit()
-    return settle(env, seconds)
-
-
-_RESET: dict[int, np.ndarray] = {}
-
-
 def drop_into(env: JuicerEnv, obj: str, container: str) -> None:
     """The object (state-API name) held just above the container's centre, to fall in."""
     state = env.state()
@@ -103,11 +93,13 @@ def drop_into(env: JuicerEnv, obj: str, container: str) -> None:
 
 
 def _states(env: JuicerEnv, edits: dict[str, Callable[[], None]], seconds: float = 1.0):
-    _RESET[id(env)] = env.get_state()
-    try:
-        return [(label, edited(env, edit, seconds)) for label, edit in edits.items()]
-    finally:
-        _RESET.pop(id(env), None)
+    """(label, settled state) after each edit, every edit made on the scene as it is now."""
+    reset, out = env.get_state(), []
+    for label, edit in edits.items():
+        env.set_state(reset)
+        edit()
+        out.append((label, settle(env, seconds)))
+    return out
 
 
 # ---------------------------------------------------------------- domains
