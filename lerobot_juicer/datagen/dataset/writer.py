@@ -20,6 +20,8 @@ import json
 import logging
 import os
 import shutil
+import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -40,6 +42,8 @@ from lerobot_juicer.errors import UserError
 logger = logging.getLogger(__name__)
 
 PART_META = "part.json"
+# Frames a camera's streaming encoder may hold queued before the next frame is added.
+ENCODER_BACKLOG = 16
 
 
 class FingerprintMismatchError(UserError):
@@ -79,9 +83,10 @@ class DatasetSpec:
     rgb_encoder: RGBEncoderConfig = field(default_factory=rgb_encoder_defaults)
 
 
-def episode_to_frames(episode: Episode, features: dict[str, dict]) -> list[dict[str, Any]]:
-    """LeRobot `add_frame` dicts for an episode, with provenance."""
-    frames = []
+def episode_to_frames(episode: Episode, features: dict[str, dict]) -> Iterator[dict[str, Any]]:
+    """LeRobot `add_frame` dicts for an episode, with provenance, one at a time: a camera image may be
+    anything `np.asarray` reads (a rollout's are read from disk here), so only the frame being added
+    is in memory."""
     for f in episode.frames:
         obs = f.observation
         row: dict[str, Any] = {
@@ -94,14 +99,13 @@ def episode_to_frames(episode: Episode, features: dict[str, dict]) -> list[dict[
             "sim_state": np.asarray(f.sim_state, np.float64),
         }
         for cam, image in obs.get("pixels", {}).items():
-            row[f"observation.images.{cam}"] = image
+            row[f"observation.images.{cam}"] = np.asarray(image)
         if "observation.environment_state" in features:
             row["observation.environment_state"] = np.asarray(obs["environment_state"], np.float32)
         for key, value in f.extras.items():
             if key in features and key not in row and key != "source_frame":
                 row[key] = np.atleast_1d(np.asarray(value, dtype=features[key]["dtype"]))
-        frames.append(row)
-    return frames
+        yield row
 
 
 class WorkDir:
@@ -262,6 +266,7 @@ def write_part(spec: DatasetSpec, work: WorkDir, episode_index: int, episode: Ep
         encoder_queue_maxsize=len(episode.frames) + 1,
     )
     for row in episode_to_frames(episode, spec.features):
+        _wait_for_encoders(dataset, ENCODER_BACKLOG)
         dataset.add_frame(row)
     # Workers are the parallelism; LeRobot's own encoder pool would fork from (daemonic) workers.
     dataset.save_episode(parallel_encoding=False)
@@ -270,6 +275,22 @@ def write_part(spec: DatasetSpec, work: WorkDir, episode_index: int, episode: Ep
     final = work.part_dir(episode_index)
     os.replace(tmp, final)  # atomic on one file system: the part exists whole or not at all
     return final
+
+
+def _wait_for_encoders(dataset, backlog: int) -> None:
+    """Return once no live camera encoder has `backlog` frames queued. Frames are added much faster
+    than they are encoded and each queued frame is a copy: without this wait a whole episode would be
+    copied into the queues. LeRobot exposes no queue size, so this reads its streaming encoder's
+    private queues, and does not wait where they are not found (a dead encoder is `add_frame`'s error)."""
+    encoder = getattr(getattr(dataset, "writer", None), "_streaming_encoder", None)
+    queues = getattr(encoder, "_frame_queues", None) or {}
+    threads = getattr(encoder, "_threads", None) or {}
+
+    def backlogged(key) -> bool:
+        return queues[key].qsize() >= backlog and key in threads and threads[key].is_alive()
+
+    while any(backlogged(key) for key in list(queues)):
+        time.sleep(0.002)
 
 
 def merge(repo_id: str, sources: list[Path], destination: Path) -> None:
