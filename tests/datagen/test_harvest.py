@@ -1,4 +1,6 @@
-"""Harvesting through LeRobot's rollout: successes kept, failures dropped, sim_state recorded."""
+"""Harvesting with LeRobot's policy and env plumbing: successes kept, failures dropped, sim_state recorded."""
+
+import pickle
 
 import numpy as np
 import pytest
@@ -91,14 +93,6 @@ def test_unfetchable_policy_is_a_clear_error():
         load_policy(PolicyRef("nobody/no_such_policy"), JuicerAssemblyEnvConfig())
 
 
-def _file_backed(array: np.ndarray) -> bool:
-    while array is not None:
-        if isinstance(array, np.memmap):
-            return True
-        array = array.base if isinstance(array.base, np.ndarray) else None
-    return False
-
-
 def test_rollout_frames_wait_on_disk_and_are_the_frames_the_env_rendered(tmp_path):
     env_cfg = JuicerAssemblyEnvConfig(
         task="peg_in_hole",
@@ -116,15 +110,22 @@ def test_rollout_frames_wait_on_disk_and_are_the_frames_the_env_rendered(tmp_pat
     )
     source._loaded = (ScriptedVectorPolicy(vec), identity, actions_as_is, vec, identity, identity)
     episodes = [source(None, seed=0, index=0), source(None, seed=0, index=1)]  # one batch of two
-    assert list(spill.iterdir()) == []  # the spill files are unlinked as soon as they are mapped
+    assert list(spill.iterdir()) == []  # the frame files are unlinked as soon as the batch ends
     moving = episodes[0]  # sub-env 0 follows the scripted expert
+    assert len(moving) == env_cfg.max_episode_steps  # a 1 s episode: it runs to the time limit
+    # Pickled for the writer process, an episode carries its frames' file, not their pixels.
+    frame_bytes = sum(np.asarray(i).nbytes for f in moving.frames for i in f.observation["pixels"].values())
+    sent = pickle.dumps(moving)
+    assert len(sent) < frame_bytes / 4
+    received = pickle.loads(sent)
     for t in (0, len(moving) // 2, len(moving) - 1):
-        frame = moving.frames[t]
-        assert frame.observation["pixels"]["front"].dtype == np.uint8
-        assert all(_file_backed(image) for image in frame.observation["pixels"].values())
+        frame = received.frames[t]
+        images = {camera: np.asarray(image) for camera, image in frame.observation["pixels"].items()}
+        assert all(image.dtype == np.uint8 and image.shape == (32, 32, 3) for image in images.values())
         rendered = vec.envs[0].unwrapped.render_state(frame.sim_state)
-        for camera, image in frame.observation["pixels"].items():
+        for camera, image in images.items():
             assert np.abs(image.astype(float) - rendered[camera]).mean() < 1.0, (t, camera)
     # The frames line up with their states: another step's state renders another picture.
     later = vec.envs[0].unwrapped.render_state(moving.frames[-1].sim_state)["wrist"]
-    assert np.abs(moving.frames[0].observation["pixels"]["wrist"].astype(float) - later).mean() > 1.0
+    first = np.asarray(moving.frames[0].observation["pixels"]["wrist"])
+    assert np.abs(first.astype(float) - later).mean() > 1.0

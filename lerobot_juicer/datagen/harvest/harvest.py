@@ -1,10 +1,11 @@
 """`juicer-harvest`: JUICER's collect-and-infer — roll a trained policy out and keep what succeeded.
 
-Rollouts go through LeRobot's own `lerobot_eval.rollout` on a vector env (the same policy, processor
-and env plumbing as `lerobot-eval`); a render callback captures each sub-env's `get_state()` after
-every reset and step, so harvested episodes carry `sim_state` like every other generated episode and
+Rollouts run a batch at a time on a vector env through LeRobot's policy, processor and env plumbing
+(`rollout.run_batch`, step by step as `lerobot-eval` does). Each sub-env's `get_state()` is recorded
+before every action, so harvested episodes carry `sim_state` like every other generated episode and
 can be annotated and augmented in turn. Episodes are written through the shared runner and writer
-(provenance `rollout`, the policy's id and training step in the card and per-episode metadata).
+(provenance `rollout`, the policy's id and training step in the card and per-episode metadata); their
+frames go from disk to the writer one at a time.
 
     juicer-harvest --policy.path=outputs/train/x/checkpoints/last/pretrained_model --env.task=peg_in_hole \
         --dataset.num_episodes=50 --dataset.repo_id=me/peg_rollouts
@@ -23,6 +24,7 @@ import numpy as np
 from lerobot_juicer.datagen.dataset.config import DatasetConfig, GenerationConfig, GenerationReport
 from lerobot_juicer.datagen.dataset.generate import generate_for_env
 from lerobot_juicer.datagen.dataset.writer import WorkDir
+from lerobot_juicer.datagen.harvest.rollout import Processors, RolloutBatch, run_batch
 from lerobot_juicer.datagen.recording.episode import Episode, Frame, Source
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
 
@@ -101,59 +103,12 @@ def training_step(path: str) -> int | None:
     return int(p.parent.name) if p.parent.name.isdigit() else None
 
 
-class _FrameSpill:
-    """Rollout's env preprocessor, wrapped: each step's observation, seen on its way to the policy, is
-    kept as the env produced it (uint8 HWC frames, float64 vectors), its frames appended to one file per
-    (sub-env, camera) instead of held in memory. 8 one_leg rollouts at 224² with two cameras are 2.9 GB
-    of uint8 frames (four times that as the float32 LeRobot's rollout keeps); the spill keeps memory to
-    what one episode on its way to the writer takes. Everything passes on to the policy unchanged."""
-
-    def __init__(self, inner, directory: Path):
-        self.inner, self.directory = inner, directory
-        self.files: dict[tuple[int, str], object] = {}
-        self.shapes: dict[str, tuple[int, ...]] = {}
-        self.vectors: list[dict[str, np.ndarray]] = []  # per step: (n_envs, d) state and env state
-
-    def __call__(self, observation):
-        import torch
-
-        for key, value in observation.items():
-            if key.startswith("observation.images."):
-                camera = key.rsplit(".", 1)[1]
-                # Back from LeRobot's policy format (float CHW in [0, 1]): exact for frames that were uint8.
-                frames = (value.permute(0, 2, 3, 1) * 255).round().to("cpu", dtype=torch.uint8).numpy()
-                self.shapes[camera] = frames.shape[1:]
-                for k, frame in enumerate(frames):
-                    if (k, camera) not in self.files:
-                        self.files[k, camera] = (self.directory / f"env{k}-{camera}.u8").open("wb")
-                    self.files[k, camera].write(frame.tobytes())
-        vectors = ("observation.state", "observation.environment_state")
-        self.vectors.append(
-            {k: observation[k].cpu().numpy().astype(np.float64) for k in vectors if k in observation}
-        )
-        return self.inner(observation)
-
-    def frames(self) -> dict[tuple[int, str], np.ndarray]:
-        """(sub-env, camera) → (steps, H, W, 3) frames, mapped read-only from the spill files.
-
-        The files are unlinked at once: each map keeps its data until the last frame viewing it is gone,
-        so the disk space goes with the episodes and nothing is left behind after a crash.
-        """
-        maps = {}
-        for (k, camera), f in self.files.items():
-            f.close()
-            path = Path(f.name)
-            maps[k, camera] = np.memmap(path, np.uint8, "r", shape=(len(self.vectors), *self.shapes[camera]))
-            path.unlink()
-        return maps
-
-
 @dataclass
 class HarvestProducer:
     """Runs rollouts in batches of `batch_size` and hands them to the runner one episode at a time.
 
-    Frames of a batch wait on disk under `spill_dir` (a temporary folder when None) until their episode
-    is handed on; only the episode going to the writer is read back into memory.
+    Frames of a batch wait on disk under `spill_dir` (a temporary folder when None), unlinked, until the
+    writer reads them one at a time; memory holds each episode's vectors, states and actions only.
     """
 
     policy_ref: PolicyRef
@@ -169,68 +124,57 @@ class HarvestProducer:
             self._rollout_batch(seed, index)
         return self._cache.pop(index)
 
-    def _rollout_batch(self, seed: int, index: int) -> None:
-        import torch
-        from lerobot.envs.factory import make_env_pre_post_processors
-        from lerobot.scripts.lerobot_eval import rollout
-
+    def _load(self) -> tuple:
+        """(policy, preprocessor, postprocessor, vector env, env preprocessor, env postprocessor)."""
         if self._loaded is None:
+            from lerobot.envs.factory import make_env_pre_post_processors
+            from lerobot.envs.utils import check_env_attributes_and_types
+
             policy, pre, post = load_policy(self.policy_ref, self.env_cfg)
             vec = self.env_cfg.create_envs(n_envs=self.batch_size, use_async_envs=False)
             vec = next(iter(next(iter(vec.values())).values()))
+            check_env_attributes_and_types(vec)
             env_pre, env_post = make_env_pre_post_processors(self.env_cfg, policy.config)
             self._loaded = (policy, pre, post, vec, env_pre, env_post)
-        policy, pre, post, vec, env_pre, env_post = self._loaded
-        states: list[list[np.ndarray]] = []
-        infos: list[list[dict]] = []
+        return self._loaded
 
-        def capture(vector_env) -> None:
-            states.append(list(vector_env.call("get_state")))
-            infos.append([u._info() for u in (e.unwrapped for e in vector_env.envs)])
+    def _rollout_batch(self, seed: int, index: int) -> None:
+        import torch
 
+        policy, pre, post, vec, env_pre, env_post = self._load()
         seeds = [seed + k for k in range(self.batch_size)]
         if self.spill_dir is not None:
             self.spill_dir.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(prefix="rollout-frames-", dir=self.spill_dir) as tmp:
-            spill = _FrameSpill(env_pre, Path(tmp))
-            policy.reset()
-            with torch.no_grad():
-                data = rollout(vec, policy, spill, env_post, pre, post, seeds=seeds, render_callback=capture)
-            frames = spill.frames()
-        task = vec.envs[0].unwrapped.task_description
-        n_steps = data["action"].shape[1]
+        processors = Processors(pre, post, env_pre, env_post)
+        with (
+            tempfile.TemporaryDirectory(prefix="rollout-frames-", dir=self.spill_dir) as tmp,
+            torch.no_grad(),
+        ):
+            batch = run_batch(vec, policy, processors, seeds, Path(tmp))
         for k in range(self.batch_size):
-            done = data["done"][k].numpy()
-            length = int(np.argmax(done)) + 1 if done.any() else n_steps
-            success = bool(data["success"][k, :length].any())
-            parts = max(i[k]["parts_assembled"] for i in infos[: length + 1])
-            episode_frames = []
-            for t in range(length):
-                obs = _raw_observation(spill.vectors[t], frames, k, t)
-                action = data["action"][k, t].numpy().astype(np.float64)
-                episode_frames.append(Frame(obs, action, states[t][k], task))
-            keep = success or (self.min_parts > 0 and parts >= self.min_parts)
-            meta = {
-                "policy": self.policy_ref.path,
-                "training_step": training_step(self.policy_ref.path),
-                "parts_assembled": int(parts),
-                "success": success,
-            }
-            if not keep:
-                meta["failure_reason"] = "rollout did not succeed"
-            self._cache[index + k] = Episode(episode_frames, keep, Source.ROLLOUT, seeds[k], meta)
+            self._cache[index + k] = self._episode(batch, k, seeds[k])
 
-
-def _raw_observation(vectors: dict, frames: dict, k: int, t: int) -> dict:
-    """Sub-env `k`'s observation at step `t`, in the env's format (uint8 HWC frames, float64 vectors)."""
-    obs: dict = {"agent_pos": vectors["observation.state"][k]}
-    # Views of the mapped frames: they are read (and copied) only when the episode is sent to the writer.
-    pixels = {camera: np.asarray(m[t]) for (env, camera), m in frames.items() if env == k}
-    if pixels:
-        obs["pixels"] = pixels
-    if "observation.environment_state" in vectors:
-        obs["environment_state"] = vectors["observation.environment_state"][k]
-    return obs
+    def _episode(self, batch: RolloutBatch, k: int, seed: int) -> Episode:
+        frames = [
+            Frame(
+                batch.observation(k, t),
+                batch.actions[t, k].astype(np.float64),
+                batch.states[t, k],
+                batch.task,
+            )
+            for t in range(int(batch.lengths[k]))
+        ]
+        success, parts = bool(batch.success[k]), int(batch.parts_assembled[k])
+        keep = success or (self.min_parts > 0 and parts >= self.min_parts)
+        meta = {
+            "policy": self.policy_ref.path,
+            "training_step": training_step(self.policy_ref.path),
+            "parts_assembled": parts,
+            "success": success,
+        }
+        if not keep:
+            meta["failure_reason"] = "rollout did not succeed"
+        return Episode(frames, keep, Source.ROLLOUT, seed, meta)
 
 
 def run(cfg: HarvestConfig) -> GenerationReport:
