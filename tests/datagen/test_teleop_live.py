@@ -26,7 +26,7 @@ from lerobot_juicer.datagen.teleop import (
 )
 from lerobot_juicer.datagen.teleop.live import Pacer, TeleopSession
 from lerobot_juicer.datagen.teleop.view import View, make_view, resolve_view
-from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+from lerobot_juicer.envs.env import JuicerEnv
 from tests.browser import INSTALL_HINT, BrowserPage, chromium
 
 SEED = 3
@@ -66,7 +66,7 @@ def port_is_free(port: int) -> bool:
 
 
 def test_a_paced_episode_takes_its_frames_in_wall_clock_time():
-    env = JuicerAssemblyEnv(task="peg_in_hole", robot="so100", obs_type="state", fps=FPS)
+    env = JuicerEnv(task="peg_in_hole", robot="so100", obs_type="state", fps=FPS)
     n_keys = 45
     clock = ClockView()
     with TeleopSession(make_teleop_expert("scripted", steps=["w"] * n_keys), view="none") as session:
@@ -89,7 +89,7 @@ def test_the_live_session_records_what_the_plain_recorder_does():
     from lerobot_juicer.datagen.recording.producers import ExpertProducer
 
     steps = ["w"] * 15 + ["space"] + ["e"] * 9 + ["u"] + ["a"] * 10 + ["enter"]
-    env = JuicerAssemblyEnv(task="peg_in_hole", robot="so100", obs_type="state", fps=FPS)
+    env = JuicerEnv(task="peg_in_hole", robot="so100", obs_type="state", fps=FPS)
     plain_expert = make_teleop_expert("scripted", steps=steps)
     plain = ExpertProducer(lambda env: plain_expert)(env, seed=SEED)
     with TeleopSession(make_teleop_expert("scripted", steps=steps), view="none", realtime=False) as session:
@@ -139,18 +139,22 @@ class LivePage(BrowserPage):
         return self.seq()
 
     def pixels(self) -> np.ndarray:
-        """The picture on the page as the browser decoded it (RGBA, from a canvas)."""
-        self.wait.until(
-            lambda _: self.driver.execute_script("return document.getElementById('frame').complete")
-        )
-        width, height, data = self.driver.execute_script(
-            """const img = document.getElementById('frame');
-            const canvas = document.createElement('canvas');
-            canvas.width = img.naturalWidth; canvas.height = img.naturalHeight;
-            const context = canvas.getContext('2d');
-            context.drawImage(img, 0, 0);
-            return [canvas.width, canvas.height,
-                    Array.from(context.getImageData(0, 0, canvas.width, canvas.height).data)];"""
+        """The picture on the page as the browser decoded it (RGBA, from a canvas).
+
+        Read in one script, retried while the image is between two frames (a new source not yet
+        decoded has width 0), so a frame arriving between the check and the read cannot break it.
+        """
+        width, height, data = self.wait.until(
+            lambda _: self.driver.execute_script(
+                """const img = document.getElementById('frame');
+                if (!img.complete || img.naturalWidth === 0) return null;
+                const canvas = document.createElement('canvas');
+                canvas.width = img.naturalWidth; canvas.height = img.naturalHeight;
+                const context = canvas.getContext('2d');
+                context.drawImage(img, 0, 0);
+                return [canvas.width, canvas.height,
+                        Array.from(context.getImageData(0, 0, canvas.width, canvas.height).data)];"""
+            )
         )
         return np.asarray(data, dtype=np.float64).reshape(height, width, 4)
 
@@ -167,7 +171,7 @@ def record_in_thread(session, obs_type="state"):
     result = {}
 
     def run():
-        env = JuicerAssemblyEnv(
+        env = JuicerEnv(
             task="peg_in_hole", robot="so100", obs_type=obs_type, image_size=(SIZE, SIZE), fps=FPS
         )
         try:
@@ -291,7 +295,7 @@ from PIL import ImageGrab
 from lerobot_juicer.datagen.teleop import make_teleop_expert
 from lerobot_juicer.datagen.teleop.live import TeleopSession
 from lerobot_juicer.datagen.teleop.view import View
-from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
+from lerobot_juicer.envs.env import JuicerEnv
 
 def screen():
     time.sleep(1.0)  # the viewer draws in a thread of its own
@@ -304,7 +308,7 @@ class Grab(View):
         if self.first is None:
             self.first = screen()
 
-env = JuicerAssemblyEnv(task="peg_in_hole", robot="so100", obs_type="state")
+env = JuicerEnv(task="peg_in_hole", robot="so100", obs_type="state")
 session = TeleopSession(make_teleop_expert("scripted", steps=["w"] * 20 + ["e"] * 20), view="auto")
 with session:
     (viewer,) = session.views

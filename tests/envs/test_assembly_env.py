@@ -7,21 +7,30 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import lerobot_juicer.envs  # noqa: F401  (registers the gym ids)
-from lerobot_juicer.envs.assembly_env import JuicerAssemblyEnv
-from lerobot_juicer.envs.registration import register_gym_envs
+from lerobot_juicer.envs.env import JuicerEnv
+from lerobot_juicer.envs.registration import gym_id, register_gym_envs
 from lerobot_juicer.envs.robot_catalog import ROBOTS
-from lerobot_juicer.envs.tasks import TASKS
+from lerobot_juicer.envs.tasks import TASKS, get_task_class, tasks_of
 from lerobot_juicer.envs.tasks.base import PART_PREFIX
+from lerobot_juicer.envs.tasks.tabletop import domains
 
 SMALL = (64, 64)
 
 
 def make(task="peg_in_hole", robot="so100", **kw):
     kw.setdefault("image_size", SMALL)
-    return JuicerAssemblyEnv(task=task, robot=robot, **kw)
+    return JuicerEnv(task=task, robot=robot, **kw)
 
 
-@pytest.mark.parametrize("env_id", register_gym_envs())
+# Every assembly task and one task per tabletop domain (a domain's tasks share one class and scene).
+CHECKED_TASKS = tasks_of("assembly") + [tasks[0] for tasks in domains().values()]
+
+
+def test_every_registered_task_has_a_gym_id():
+    assert set(register_gym_envs()) == {gym_id(get_task_class(t).gym_name) for t in TASKS}
+
+
+@pytest.mark.parametrize("env_id", [gym_id(get_task_class(t).gym_name) for t in CHECKED_TASKS])
 def test_check_env_on_every_registered_id(env_id):
     env = gym.make(env_id, image_size=SMALL, disable_env_checker=True)
     check_env(env.unwrapped, skip_render_check=False)
@@ -29,7 +38,7 @@ def test_check_env_on_every_registered_id(env_id):
 
 
 @pytest.mark.parametrize("robot", list(ROBOTS))
-@pytest.mark.parametrize("task", list(TASKS))
+@pytest.mark.parametrize("task", tasks_of("assembly"))
 def test_every_robot_and_task_simulates_one_second_warning_free(task, robot):
     env = make(task, robot, obs_type="state")
     obs, _ = env.reset(seed=0)
@@ -44,7 +53,7 @@ def test_every_robot_and_task_simulates_one_second_warning_free(task, robot):
 
 @pytest.mark.parametrize("randomness", ["low", "med", "high"])
 @pytest.mark.parametrize("robot", list(ROBOTS))
-@pytest.mark.parametrize("task", list(TASKS))
+@pytest.mark.parametrize("task", tasks_of("assembly"))
 def test_the_part_to_pick_starts_clear_of_the_others(task, robot, randomness):
     """Room for a finger beside it; a part spawned inside another is thrown off at the first step (the
     Koch's leg was, at every reset, when the layout scaled with the arm and the tabletop did not)."""
@@ -127,10 +136,10 @@ def _put_at_assembled_pose(env, assembly, offset=(0, 0, 0), rot_about_x_deg=0.0)
     env.data.qpos[adr : adr + 3] = parent_pos + rel
     env.data.qpos[adr + 3 : adr + 7] = tilted
     mujoco.mj_forward(env.model, env.data)
-    return env._info()
+    return env.info()
 
 
-@pytest.mark.parametrize("task", list(TASKS))
+@pytest.mark.parametrize("task", tasks_of("assembly"))
 def test_success_detector_true_when_assembled_false_when_displaced_or_rotated(task):
     env = make(task, obs_type="state")
     env.reset(seed=0)
@@ -159,7 +168,7 @@ def _close_jaws_on_the_peg(env) -> None:
 
 
 def test_a_part_in_place_counts_only_once_released_and_at_rest():
-    from lerobot_juicer.envs.tasks.base import at_rest, in_place, touches
+    from lerobot_juicer.envs.tasks.assembly import at_rest, in_place, touches
 
     env = make(obs_type="state")
     env.reset(seed=0)
@@ -169,24 +178,24 @@ def test_a_part_in_place_counts_only_once_released_and_at_rest():
 
     _close_jaws_on_the_peg(env)
     assert in_place(env.model, env.data, assembly) and at_rest(env.model, env.data, assembly)
-    assert touches(env.model, env.data, "peg", env._robot_geoms)
-    info = env._info()
+    assert touches(env.model, env.data, "peg", env.robot_geoms)
+    info = env.info()
     assert not info["is_success"] and info["parts_assembled"] == 0  # in place but held
 
     env.data.qpos[env._qadr] = home  # let go: the hand back home
     mujoco.mj_forward(env.model, env.data)
-    assert not touches(env.model, env.data, "peg", env._robot_geoms)
-    assert env._info()["is_success"]
+    assert not touches(env.model, env.data, "peg", env.robot_geoms)
+    assert env.info()["is_success"]
 
     dof = env.model.joint(PART_PREFIX + "peg").dofadr[0]
     for k, speed in [(0, 0.05), (2, 0.05), (3, 0.5), (5, 0.5)]:  # sliding along x or z, spinning
         env.data.qvel[dof + k] = speed
         mujoco.mj_forward(env.model, env.data)
-        assert not env._info()["is_success"], (k, speed)
+        assert not env.info()["is_success"], (k, speed)
         env.data.qvel[dof + k] = 0.0
     env.data.qvel[dof : dof + 6] = [0.002, 0, 0, 0, 0, 0.02]  # the jitter of a settled part
     mujoco.mj_forward(env.model, env.data)
-    assert env._info()["is_success"]
+    assert env.info()["is_success"]
 
 
 def test_assembled_peg_stays_assembled_under_physics():
