@@ -32,11 +32,10 @@ def test_defaults_follow_the_issue():
     config = JuicerDPConfig(device="cpu")
     assert (config.n_obs_steps, config.horizon, config.n_action_steps) == (1, 32, 8)
     assert tuple(config.down_dims) == (256, 512, 1024)
-    assert (config.num_train_timesteps, config.beta_schedule, config.prediction_type) == (
-        100,
-        "squaredcos_cap_v2",
-        "epsilon",
-    )
+    assert (config.num_train_timesteps, config.beta_schedule) == (100, "squaredcos_cap_v2")
+    # Clean-chunk prediction with JUICER's learning rate and standardised text: what follows the
+    # instruction within a short run (tests/policies/test_language_conditioning.py).
+    assert (config.prediction_type, config.optimizer_lr, config.standardize_text) == ("sample", 1e-4, True)
     assert (config.inference_scheduler, config.num_inference_steps) == ("DDIM", 8)
     assert config.pretrained_backbone_weights is None and config.image_pooling == "avg"
     assert (config.image_feature_dim, config.text_feature_dim) == (128, 128)
@@ -69,6 +68,20 @@ def test_defaults_follow_the_issue():
 def test_invalid_values_are_named(overrides, message):
     with pytest.raises(ValueError, match=message):
         JuicerDPConfig(device="cpu", **overrides)
+
+
+@pytest.mark.parametrize(("steps", "warmup"), [(300, 30), (100_000, 500)])
+def test_warmup_is_at_most_a_tenth_of_the_run(steps, warmup):
+    parameter = torch.nn.Parameter(torch.zeros(1))
+    optimizer = torch.optim.Adam([parameter], lr=1.0)
+    scheduler = JuicerDPConfig(device="cpu").get_scheduler_preset().build(optimizer, steps)
+    rates = []
+    for _ in range(warmup + 1):
+        rates.append(optimizer.param_groups[0]["lr"])
+        optimizer.step()
+        scheduler.step()
+    assert rates[warmup // 2] == pytest.approx(0.5) and rates[warmup] == pytest.approx(1.0, abs=1e-3)
+    assert max(rates[:warmup]) < 1.0
 
 
 def test_pretrained_backbone_with_batchnorm_is_accepted():
@@ -106,8 +119,13 @@ def test_shipped_train_configs_parse(name):
             (256, 512, 1024),
         )
         assert cfg.policy.use_ema
+        # JUICER's recipe for its 100k GPU steps: noise prediction at lr 1e-4, 500 warm-up steps.
+        assert (cfg.policy.prediction_type, cfg.policy.optimizer_lr) == ("epsilon", 1e-4)
+        assert cfg.policy.scheduler_warmup_steps * 10 <= cfg.steps  # the warm-up is not cut short
     else:
         assert cfg.policy.cameras == [] and max(cfg.policy.down_dims) <= 256  # state-only, small U-Net
+        # A few thousand CPU steps: clean-chunk prediction at a high learning rate.
+        assert (cfg.policy.prediction_type, cfg.policy.optimizer_lr) == ("sample", 1e-3)
         # Two loader workers overlap loading with the update (benchmarks/bench_train.py measured the step
         # 0.83x of in-process loading on 2 cores).
         assert cfg.policy.device == "cpu" and cfg.num_workers == 2

@@ -25,7 +25,13 @@ def _two_task_batch(generator: torch.Generator, batch_size: int, horizon: int) -
 # objective: (config overrides, training steps, learning rate, per-state separation, error bound)
 CASES = {
     "sample": ({"prediction_type": "sample"}, 300, 1e-3, 1.0, 0.35),
-    "epsilon": ({"down_dims": (32, 64), "n_groups": 8, "diffusion_step_embed_dim": 32}, 500, 3e-3, 0.3, 0.8),
+    "epsilon": (
+        {"prediction_type": "epsilon", "down_dims": (32, 64), "n_groups": 8, "diffusion_step_embed_dim": 32},
+        500,
+        3e-3,
+        0.3,
+        0.8,
+    ),
 }
 
 

@@ -43,7 +43,7 @@ def test_uncached_default_text_encoder_offline_names_the_three_ways_out(tmp_path
     )
     assert result.returncode != 0
     last_line = result.stderr.strip().splitlines()[-1]
-    assert last_line.startswith("lerobot_juicer.policies.juicer_dp.modeling_juicer_dp.TextEncoderUnavailable")
+    assert last_line.startswith("lerobot_juicer.policies.juicer_dp.language_juicer_dp.TextEncoderUnavailable")
     for way_out in (
         "--policy.text_encoder=<local dir>",
         "`hf download openai/clip-vit-base-patch32`",

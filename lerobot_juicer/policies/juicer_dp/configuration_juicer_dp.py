@@ -13,7 +13,7 @@ import logging
 from dataclasses import dataclass, field
 
 from lerobot.configs import FeatureType, NormalizationMode, PreTrainedConfig
-from lerobot.optim import AdamConfig, DiffuserSchedulerConfig
+from lerobot.optim import AdamConfig, DiffuserSchedulerConfig, LRSchedulerConfig
 from lerobot.utils.constants import OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
 IMAGE_POOLINGS = ("avg", "spatial_softmax")
@@ -23,10 +23,27 @@ INFERENCE_SCHEDULERS = ("DDIM", "DDPM")
 DEFAULT_TEXT_ENCODER = "openai/clip-vit-base-patch32"
 
 
+@LRSchedulerConfig.register_subclass("juicer_diffuser")
+@dataclass
+class WarmupCappedSchedulerConfig(DiffuserSchedulerConfig):
+    """diffusers' `name` schedule whose warm-up is at most `max_warmup_fraction` of the run's steps.
+
+    A run shorter than its warm-up would otherwise never reach its learning rate; a run ten times longer
+    than `num_warmup_steps` keeps the full warm-up.
+    """
+
+    max_warmup_fraction: float = 0.1
+
+    def build(self, optimizer, num_training_steps: int):
+        warmup = min(self.num_warmup_steps or 0, int(self.max_warmup_fraction * num_training_steps))
+        plain = DiffuserSchedulerConfig(name=self.name, num_warmup_steps=warmup)
+        return plain.build(optimizer, num_training_steps)
+
+
 @PreTrainedConfig.register_subclass("juicer_dp")
 @dataclass
 class JuicerDPConfig(PreTrainedConfig):
-    """Hyper-parameters of `juicer_dp`; defaults are JUICER's (T_o=1, T_p=32, T_a=8, DDIM 8 steps).
+    """Hyper-parameters of `juicer_dp`; sizes are JUICER's (T_o=1, T_p=32, T_a=8, DDIM 8 steps).
 
     Inputs are any number of `observation.images.*` cameras (all the same shape, one ResNet each),
     `observation.state`, an optional `observation.environment_state` and, unless `use_language` is off,
@@ -98,6 +115,15 @@ class JuicerDPConfig(PreTrainedConfig):
     text_feature_dim: int = 128
     # Longer instructions are truncated to this many tokens (CLIP's context is 77).
     tokenizer_max_length: int = 77
+    # Standardise the pooled text embedding over `instructions`: subtract their mean embedding and divide
+    # by their spread (root mean square of the centred embeddings per coordinate). CLIP embeds
+    # instructions that differ by a word nearly parallel; what is left after centring is what tells them
+    # apart, at unit scale. The statistics are stored with the weights.
+    standardize_text: bool = True
+    # The distinct instructions the policy is trained on. Left unset, they are read from the dataset's
+    # tasks table when the policy is first built for training and saved with the config; an instruction
+    # outside them (e.g. an evaluation env's) is named in a warning.
+    instructions: list[str] | None = None
 
     # ---- Denoiser: 1-D temporal U-Net with FiLM conditioning ----
     # Channels of each down-sampling stage; the horizon must be divisible by 2 ** len(down_dims).
@@ -118,8 +144,11 @@ class JuicerDPConfig(PreTrainedConfig):
     beta_schedule: str = "squaredcos_cap_v2"
     beta_start: float = 0.0001
     beta_end: float = 0.02
-    # What the U-Net predicts: "epsilon" (the noise) or "sample" (the clean actions).
-    prediction_type: str = "epsilon"
+    # What the U-Net predicts: "sample" (the clean action chunk) or "epsilon" (the noise). "sample" weighs
+    # the error of the predicted chunk alike at every noise level, so the first, noisiest denoising steps,
+    # which decide what the chunk does, learn to follow the instruction within a short run; "epsilon",
+    # JUICER's and ScalingUp's objective for 100k-step GPU runs, is what the `juicer_dp_paper` config trains.
+    prediction_type: str = "sample"
     # Clip each denoised sample to [-clip_sample_range, clip_sample_range] (actions live in [-1, 1]).
     clip_sample: bool = True
     clip_sample_range: float = 1.0
@@ -149,7 +178,9 @@ class JuicerDPConfig(PreTrainedConfig):
     optimizer_eps: float = 1e-8
     optimizer_weight_decay: float = 1e-6
     scheduler_name: str = "cosine"
+    # Linear warm-up steps, but at most `scheduler_max_warmup_fraction` of the run.
     scheduler_warmup_steps: int = 500
+    scheduler_max_warmup_fraction: float = 0.1
 
     def __post_init__(self):
         super().__post_init__()
@@ -235,6 +266,10 @@ class JuicerDPConfig(PreTrainedConfig):
             )
         if not 0 < self.ema_decay < 1:
             raise ValueError(f"`ema_decay` must be in (0, 1), got {self.ema_decay}.")
+        if not 0 <= self.scheduler_max_warmup_fraction <= 1:
+            raise ValueError(
+                f"`scheduler_max_warmup_fraction` must be in [0, 1], got {self.scheduler_max_warmup_fraction}."
+            )
 
     # ---- LeRobot interface ----
 
@@ -246,8 +281,12 @@ class JuicerDPConfig(PreTrainedConfig):
             weight_decay=self.optimizer_weight_decay,
         )
 
-    def get_scheduler_preset(self) -> DiffuserSchedulerConfig:
-        return DiffuserSchedulerConfig(name=self.scheduler_name, num_warmup_steps=self.scheduler_warmup_steps)
+    def get_scheduler_preset(self) -> WarmupCappedSchedulerConfig:
+        return WarmupCappedSchedulerConfig(
+            name=self.scheduler_name,
+            num_warmup_steps=self.scheduler_warmup_steps,
+            max_warmup_fraction=self.scheduler_max_warmup_fraction,
+        )
 
     def validate_features(self) -> None:
         """Checks the dataset/env features once they are known (called when the policy is built).

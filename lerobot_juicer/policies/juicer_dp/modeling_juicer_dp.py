@@ -5,7 +5,8 @@ It is a thin variant of LeRobot's `diffusion` policy. Reused as they are: the 1-
 (`DiffusionRgbEncoder`) and diffusers' DDPM/DDIM schedulers. Added on top:
 
 * a frozen CLIP text tower whose pooled embedding of the `task` string, computed once per distinct
-  string and cached, is projected and appended to the FiLM conditioning;
+  string and cached, is standardised over the training instructions, projected and appended to the
+  FiLM conditioning;
 * average pooling, a per-view projection, per-image colour jitter and per-image random crops;
 * DDPM training with DDIM (or DDPM) sampling, seeded per episode so rollouts are reproducible;
 * optional EMA weights, updated by `lerobot-train` through `update()` and used in eval mode.
@@ -15,7 +16,6 @@ import copy
 import logging
 import math
 from collections import deque
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import torch
@@ -31,12 +31,21 @@ from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 from lerobot.utils.import_utils import _diffusers_available, require_package
 from torch import Tensor, nn
 
-from lerobot_juicer.errors import UserError
+from .configuration_juicer_dp import JuicerDPConfig
+from .language_juicer_dp import (
+    CachedTextEncoder,
+    InstructionSet,
+    TextEncoderUnavailableError,
+    TextStandardizer,
+    dataset_instructions,
+    dataset_instructions_warning,
+)
 
 # Importing the processor module registers its step, so a saved preprocessor loads wherever a
 # juicer_dp policy is built (lerobot-train and lerobot-eval build the policy first).
-from .configuration_juicer_dp import DEFAULT_TEXT_ENCODER, JuicerDPConfig
 from .processor_juicer_dp import TASK_KEY, canonical_task_list
+
+__all__ = ["JuicerDPConfig", "JuicerDPModel", "JuicerDPPolicy", "TextEncoderUnavailableError"]
 
 if TYPE_CHECKING or _diffusers_available:
     from diffusers.schedulers.scheduling_ddim import DDIMScheduler
@@ -158,90 +167,6 @@ class JuicerRgbEncoder(DiffusionRgbEncoder):
 
 
 # ----------------------------------------------------------------------------------------------------
-# Language
-# ----------------------------------------------------------------------------------------------------
-
-
-class TextEncoderUnavailableError(UserError, OSError):
-    """The CLIP text encoder named by `text_encoder` cannot be loaded (not cached and no Hub, or no folder)."""
-
-
-def text_encoder_error(name_or_path: str, error: BaseException) -> str:
-    """One line naming what failed to load and the three ways out: a local copy, a download, no language."""
-    reason = (str(error).strip().splitlines() or [type(error).__name__])[0].strip()
-    path = Path(name_or_path).expanduser()
-    if path.is_dir():
-        what, hub_id = f"the folder '{name_or_path}' holds no loadable CLIP text model", DEFAULT_TEXT_ENCODER
-    elif path.is_absolute() or name_or_path.startswith((".", "~")):
-        what, hub_id = f"the folder '{name_or_path}' does not exist", DEFAULT_TEXT_ENCODER
-    else:
-        what, hub_id = (
-            f"'{name_or_path}' is not in the Hugging Face cache and could not be fetched",
-            name_or_path,
-        )
-    return (
-        f"juicer_dp cannot load its CLIP text encoder: {what} ({reason}). Either pass "
-        "--policy.text_encoder=<local dir> (a CLIP text model saved with save_pretrained), download it once "
-        f"with `hf download {hub_id}`, or train without instructions with --policy.use_language=false."
-    )
-
-
-class CachedTextEncoder:
-    """Frozen CLIP text tower that encodes every distinct instruction once and then serves it from a cache.
-
-    Deliberately a plain object rather than an `nn.Module`: its weights stay out of the policy's
-    state dict and optimiser (they are frozen and re-loadable from `text_encoder`), and `.train()` never
-    touches it. It follows the policy's device lazily. Because CLIP's text transformer is causal and
-    pooled at the end-of-text token, padding does not change an embedding, so strings can be encoded in
-    any grouping.
-    """
-
-    def __init__(self, name_or_path: str, max_length: int):
-        require_package("transformers", extra="transformers-dep")
-        from transformers import AutoTokenizer, CLIPTextModel
-
-        try:
-            self.tokenizer = AutoTokenizer.from_pretrained(name_or_path)
-            self.model = CLIPTextModel.from_pretrained(name_or_path).float().eval().requires_grad_(False)
-        # transformers raises OSError for a missing folder, file, repo or connection, ValueError for a
-        # folder whose files make no tokenizer.
-        except (OSError, ValueError) as e:
-            raise TextEncoderUnavailableError(text_encoder_error(name_or_path, e)) from None
-        self.max_length = min(max_length, self.model.config.max_position_embeddings)
-        self.hidden_size: int = self.model.config.hidden_size
-        self._cache: dict[str, Tensor] = {}
-        # Number of strings actually run through CLIP (the cache's misses); tests and benchmarks read it.
-        self.num_encoded = 0
-
-    @property
-    def cached_tasks(self) -> list[str]:
-        return list(self._cache)
-
-    def __call__(self, tasks: list[str], device: torch.device) -> Tensor:
-        """Returns the (len(tasks), hidden_size) pooled embeddings, encoding only unseen strings."""
-        missing = [task for task in dict.fromkeys(tasks) if task not in self._cache]
-        if missing or self.model.device != device:
-            # Leave any surrounding inference mode (lerobot-eval's) so that the weights and the cached
-            # embeddings stay ordinary tensors, usable by a later training step.
-            with torch.inference_mode(False), torch.no_grad():
-                if self.model.device != device:
-                    self.model.to(device)
-                    self._cache = {task: emb.to(device) for task, emb in self._cache.items()}
-                self._encode(missing, device)
-        return torch.stack([self._cache[task] for task in tasks])
-
-    def _encode(self, missing: list[str], device: torch.device) -> None:
-        if not missing:
-            return
-        tokens = self.tokenizer(
-            missing, padding=True, truncation=True, max_length=self.max_length, return_tensors="pt"
-        ).to(device)
-        pooled = self.model(**tokens).pooler_output.float()  # float32 even if encoded under autocast
-        self._cache.update(zip(missing, pooled, strict=True))
-        self.num_encoded += len(missing)
-
-
-# ----------------------------------------------------------------------------------------------------
 # Denoiser
 # ----------------------------------------------------------------------------------------------------
 
@@ -290,6 +215,7 @@ class JuicerDPModel(nn.Module):
         per_step_dim += sum(encoder.feature_dim for encoder in self.rgb_encoders)
         if config.env_state_feature is not None:
             per_step_dim += config.env_state_feature.shape[0]
+        self.text_norm = TextStandardizer(text_hidden_size) if text_hidden_size is not None else None
         self.text_proj = (
             nn.Linear(text_hidden_size, config.text_feature_dim) if text_hidden_size is not None else None
         )
@@ -333,7 +259,7 @@ class JuicerDPModel(nn.Module):
             feats.append(obs[OBS_ENV_STATE])
         cond = torch.cat(feats, dim=-1).flatten(1)
         if self.text_proj is not None:
-            cond = torch.cat([cond, self.text_proj(text_emb)], dim=-1)
+            cond = torch.cat([cond, self.text_proj(self.text_norm(text_emb))], dim=-1)
         return cond
 
     def compute_loss(
@@ -413,8 +339,9 @@ class JuicerDPPolicy(PreTrainedPolicy):
     name = "juicer_dp"
 
     def __init__(self, config: JuicerDPConfig, dataset_meta=None, **kwargs):
-        """Builds the policy. `dataset_meta` (from `make_policy` when training) is only read to warn about
-        episodes too short for `drop_n_last_frames`; the other `kwargs` (dataset stats) are not needed."""
+        """Builds the policy. `dataset_meta` (from `make_policy` when training) gives the instructions when
+        the config has none and is read to warn about episodes too short for `drop_n_last_frames`; the
+        other `kwargs` (dataset stats) are not needed."""
         require_package("diffusers", extra="diffusion")
         super().__init__(config)
         config.validate_features()
@@ -429,6 +356,9 @@ class JuicerDPPolicy(PreTrainedPolicy):
         )
         text_hidden_size = self.text_encoder.hidden_size if self.text_encoder is not None else None
         self.model = JuicerDPModel(config, text_hidden_size)
+        self.instructions = InstructionSet(None)
+        if self.text_encoder is not None:
+            self._fit_instructions(dataset_meta)
         self.ema_model: JuicerDPModel | None = None
         if config.use_ema:
             self.ema_model = copy.deepcopy(self.model).requires_grad_(False)
@@ -436,6 +366,23 @@ class JuicerDPPolicy(PreTrainedPolicy):
         self._queues: dict[str, deque] = {}
         self._generator: torch.Generator | None = None
         self.reset()
+
+    def _fit_instructions(self, dataset_meta) -> None:
+        """Fixes the instruction set (the config's, else the dataset's, then saved in the config) and fits
+        the text standardisation over it; a checkpoint's saved statistics replace the fit when it loads."""
+        config = self.config
+        if config.instructions is None and dataset_meta is not None:
+            found = dataset_instructions(dataset_meta)
+            message = dataset_instructions_warning(dataset_meta, found)
+            if message:
+                logger.warning(message)
+            config.instructions = found or None
+        if config.instructions is None:
+            return
+        config.instructions = list(dict.fromkeys(canonical_task_list(config.instructions)))
+        self.instructions = InstructionSet(config.instructions)
+        if config.standardize_text:
+            self.model.text_norm.fit(self.text_encoder(config.instructions, self._device))
 
     # ---- LeRobot interface ----
 
@@ -560,6 +507,7 @@ class JuicerDPPolicy(PreTrainedPolicy):
             tasks = tasks * batch_size
         if len(tasks) != batch_size:
             raise ValueError(f"Got {len(tasks)} '{TASK_KEY}' strings for a batch of {batch_size}.")
+        self.instructions.check(tasks)
         return self.text_encoder(tasks, self._device)
 
     @property
@@ -598,9 +546,15 @@ class JuicerDPPolicy(PreTrainedPolicy):
         """Markdown describing this checkpoint's architecture and how it must be fed."""
         cfg = self.config
         cameras = ", ".join(f"`{key}`" for key in cfg.image_features) or "none (state only)"
+        standardised = (
+            f"standardised over the {len(cfg.instructions)} training instructions, "
+            if cfg.instructions and cfg.standardize_text
+            else ""
+        )
         language = (
             f"frozen CLIP text encoder `{cfg.text_encoder}` (loaded from there, not stored here), pooled "
-            f"embedding projected to {cfg.text_feature_dim}; every observation needs its `task` string"
+            f"embedding {standardised}projected to {cfg.text_feature_dim}; every observation needs its "
+            "`task` string"
             if cfg.use_language
             else "off (single task)"
         )

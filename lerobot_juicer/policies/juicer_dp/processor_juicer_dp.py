@@ -26,6 +26,11 @@ from .configuration_juicer_dp import JuicerDPConfig
 TASK_KEY = "task"
 
 
+def canonical_task(task: str) -> str:
+    """`task` with whitespace runs collapsed to one space and no leading or trailing whitespace."""
+    return " ".join(task.split())
+
+
 def canonical_task_list(task: Any) -> list[str]:
     """Returns the batch's instructions as a list of strings with whitespace runs collapsed.
 
@@ -42,7 +47,7 @@ def canonical_task_list(task: Any) -> list[str]:
         raise TypeError(
             f"`{TASK_KEY}` must be a string or a list of strings, got {type(task).__name__}: {task!r}"
         )
-    tasks = [" ".join(t.split()) for t in task]
+    tasks = [canonical_task(t) for t in task]
     if not all(tasks):
         raise ValueError(
             f"Empty '{TASK_KEY}' string in {list(task)!r}: a language-conditioned policy needs the instruction "
