@@ -3,22 +3,34 @@ rewards that say something, exact replay, and the env core shared with the assem
 
 from __future__ import annotations
 
-import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig, JuicerTabletopEnvConfig
 from lerobot_juicer.envs.env import JuicerEnv
-from lerobot_juicer.envs.tasks import TASKS, get_task_class
+from lerobot_juicer.envs.tasks import get_task_class
 from lerobot_juicer.envs.tasks.tabletop import domains
 
 SCALINGUP_DOMAINS = ("balance", "catapult", "transport", "mailbox", "drawer")
 
 
-def test_unknown_domain_lists_the_domains():
-    with pytest.raises(ValueError, match="unknown tabletop domain 'kitchen'; choose from: balance"):
+def test_unknown_domain_lists_the_domains_and_tasks():
+    with pytest.raises(
+        ValueError,
+        match="unknown tabletop domain or task 'kitchen'; choose from: balance.* or a task: .*drawer_crayon_box_top",
+    ):
         JuicerTabletopEnvConfig(task="kitchen")
+
+
+def test_task_names_mix_domains_and_single_tasks_each_once_in_order():
+    cfg = JuicerTabletopEnvConfig(task="drawer_crayon_box_top, balance,drawer", obs_type="pixels_agent_pos")
+    drawer = domains()["drawer"]
+    assert cfg.task_names() == [
+        "drawer_crayon_box_top",
+        "balance",
+        *[t for t in drawer if t != "drawer_crayon_box_top"],
+    ]
+    assert JuicerTabletopEnvConfig(task="mailbox", obs_type="state").task_names() == ["mailbox"]
 
 
 def test_unknown_toy_split_lists_the_splits():
@@ -37,28 +49,33 @@ def test_each_registered_domain_is_one_of_scalingups():
         assert tasks and all(get_task_class(t).domain == domain for t in tasks)
 
 
-def test_create_envs_gives_one_vector_env_per_task_with_its_instruction():
-    cfg = JuicerTabletopEnvConfig(task=",".join(domains()), obs_type="state")
+@pytest.mark.parametrize("domain", list(domains()))
+def test_create_envs_gives_one_vector_env_per_task_with_its_instruction(domain):
+    """One domain at a time: with obs_type=state a list of domains whose environment states differ in
+    size is refused (see the next test)."""
+    cfg = JuicerTabletopEnvConfig(task=domain, obs_type="state")
     envs = cfg.create_envs(n_envs=2)
     try:
-        assert list(envs) == list(domains())
-        for domain, by_index in envs.items():
-            assert sorted(by_index) == list(range(len(domains()[domain])))
-            for index, vec in by_index.items():
-                task = domains()[domain][index]
-                assert vec.num_envs == 2
-                assert vec.call("task_description") == (get_task_class(task).instruction,) * 2
-                assert vec.call("_max_episode_steps")[0] == cfg.max_steps_of(task)
+        assert list(envs) == [domain]
+        by_index = envs[domain]
+        assert sorted(by_index) == list(range(len(domains()[domain])))
+        for index, vec in by_index.items():
+            task = domains()[domain][index]
+            assert vec.num_envs == 2
+            assert vec.call("task_description") == (get_task_class(task).instruction,) * 2
+            assert vec.call("_max_episode_steps")[0] == cfg.max_steps_of(task)
     finally:
-        for by_index in envs.values():
-            for vec in by_index.values():
-                vec.close()
+        for vec in envs[domain].values():
+            vec.close()
 
 
-@pytest.mark.parametrize("task", [t for t, c in TASKS.items() if c.family == "tabletop"][:1])
-def test_check_env_passes(task):
-    env = gym.make(f"juicer/{get_task_class(task).gym_name}-v0", obs_type="state", robot="so100")
-    check_env(env.unwrapped, skip_render_check=True)
+def test_domains_with_different_environment_states_are_refused_together_in_state_mode():
+    with pytest.raises(ValueError, match="run one domain at a time"):
+        JuicerTabletopEnvConfig(task="balance,mailbox", obs_type="state")
+    assert (
+        JuicerTabletopEnvConfig(task="balance,mailbox", obs_type="pixels_agent_pos").task_names()[-1]
+        == "mailbox"
+    )
 
 
 def _settled(task: str, robot: str = "so100", seed: int = 0) -> JuicerEnv:

@@ -26,11 +26,13 @@ if TYPE_CHECKING:
 # ScalingUp's table top is at z = 0.05 in its frame: subtract it to put our table top at z = 0.
 SOURCE_TABLE_TOP = 0.05
 # ScalingUp's table: 0.583 × 1.165 m centred 0.4 m in front of the arm; ours also covers the arm's base
-# and the drawer cabinet beside it.
-TABLE_HALF_EXTENT = (0.45, 0.9)
+# and the drawer cabinet beside it (its back at y = 1.09).
+TABLE_HALF_EXTENT = (0.45, 1.1)
 TABLE_CENTER = (0.3, 0.0)
 TABLE_THICKNESS = 0.05
 FLOOR_DEPTH = 0.35
+# The front camera, in our frame at scale 1 (see `TabletopTask.front_camera`).
+FRONT_EYE, FRONT_TARGET, FRONT_FOVY = (1.5, 0.22, 1.3), (0.22, 0.22, 0.0), 52.0
 # A free object whose origin is this far below the table top has fallen off.
 DROP_DEPTH = 0.05
 
@@ -88,11 +90,12 @@ class TabletopTask(Task):
         )
 
     def front_camera(self, robot: RobotSpec) -> CameraPose:
-        """ScalingUp's `front` view: from across the table, looking back at the arm, fovy 42.5°."""
+        """ScalingUp's `front` view direction (from across the table, looking back at the arm), set back
+        and widened so that a square image holds the whole layout, the cabinet beside the arm included."""
         s = layout_scale(robot)
-        eye = source_point((1.4, 0.0, 0.8), s)
-        forward = np.array([-0.8, 0.0, -0.4]) / np.linalg.norm([0.8, 0.0, 0.4])
-        return CameraPose(eye=tuple(eye), target=tuple(eye + s * forward), fovy=42.5)
+        return CameraPose(
+            eye=tuple(s * np.array(FRONT_EYE)), target=tuple(s * np.array(FRONT_TARGET)), fovy=FRONT_FOVY
+        )
 
     # ------------------------------------------------------------- judging
     def conditions(self, state: EnvState) -> list[bool]:
@@ -134,13 +137,23 @@ def domains() -> dict[str, list[str]]:
     return dict(out)
 
 
-def domain_tasks(domain_list: str) -> list[str]:
-    """The tasks of a comma-separated list of domains (LeRobot's multi-suite `--env.task` syntax)."""
+def domain_tasks(spec: str) -> list[str]:
+    """The tasks a comma-separated list of domains and task names stands for (LeRobot's multi-suite
+    `--env.task` syntax, plus single tasks): a domain's tasks in registration order, each task once,
+    first mention first."""
     known = domains()
-    names = [d.strip() for d in domain_list.split(",") if d.strip()]
+    names = [d.strip() for d in spec.split(",") if d.strip()]
     if not names:
         raise ValueError(f"no domain given; choose from: {', '.join(known)}")
-    unknown = [d for d in names if d not in known]
-    if unknown:
-        raise ValueError(f"unknown tabletop domain {unknown[0]!r}; choose from: {', '.join(known)}")
-    return [t for d in names for t in known[d]]
+    tasks: list[str] = []
+    for name in names:
+        if name in known:
+            tasks += known[name]
+        elif any(name in members for members in known.values()):
+            tasks.append(name)
+        else:
+            raise ValueError(
+                f"unknown tabletop domain or task {name!r}; choose from: {', '.join(known)} "
+                f"or a task: {', '.join(t for members in known.values() for t in members)}"
+            )
+    return list(dict.fromkeys(tasks))
