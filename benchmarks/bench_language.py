@@ -1,7 +1,8 @@
 """Does `lerobot-train --policy.type=juicer_dp` learn to follow two nearly parallel instructions?
 
-    .venv/bin/python benchmarks/bench_language.py --steps 300 --batch_size 16 \
-        --variant defaults= --variant "eps_raw=--policy.text_standardization=false"
+    .venv/bin/python benchmarks/bench_language.py --steps 300 --batch_size 4
+    .venv/bin/python benchmarks/bench_language.py --steps 300 --batch_size 4 --preset juicer_dp_cpu \
+        --variant cpu=
 
 On the two-task dataset of `lerobot_juicer.testing.two_task` (same states for both tasks, actions +0.75
 for one instruction and -0.75 for the other, instructions whose random-CLIP embeddings have cosine
@@ -34,6 +35,18 @@ from lerobot_juicer.testing.two_task import (
 )
 
 REPO_ID = "local/two_task"
+# Variants run without --variant: the defaults, the former defaults (noise prediction, raw text, full
+# warm-up), and the defaults with either the objective or the text standardisation undone.
+FORMER = (
+    "--policy.prediction_type=epsilon --policy.standardize_text=false "
+    "--policy.scheduler_max_warmup_fraction=1000"
+)
+DEFAULT_VARIANTS = [
+    "defaults=",
+    f"former_defaults={FORMER}",
+    "sample_raw_text=--policy.standardize_text=false",
+    "epsilon_standardised=--policy.prediction_type=epsilon",
+]
 
 
 def train_args(
@@ -88,14 +101,15 @@ def main() -> None:
         "--variant",
         action="append",
         default=None,
-        help="NAME=FLAGS (space-separated lerobot-train flags added to the defaults); repeatable",
+        help="NAME=FLAGS (space-separated lerobot-train flags added to the defaults); repeatable; "
+        "without it: the defaults, the former defaults and each change alone",
     )
     parser.add_argument(
         "--preset", default=None, help="a shipped config (juicer-config) instead of the defaults"
     )
     parser.add_argument("--work_dir", type=Path, default=None, help="keeps the dataset and text encoder")
     args = parser.parse_args()
-    variants = [v.partition("=") for v in (args.variant or ["defaults="])]
+    variants = [v.partition("=") for v in (args.variant or DEFAULT_VARIANTS)]
     work = args.work_dir or Path(tempfile.mkdtemp(prefix="bench_language_"))
     root, clip = work / "dataset", work / "clip"
     if not root.exists():

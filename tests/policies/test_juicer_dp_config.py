@@ -63,6 +63,7 @@ def test_defaults_follow_the_issue():
         ({"use_language": True, "text_encoder": ""}, "`text_encoder` must name"),
         ({"ema_decay": 1.0}, r"`ema_decay` must be in \(0, 1\), got 1.0"),
         ({"crop_ratio": 0.0}, r"`crop_ratio` must be in \(0, 1\], got 0.0"),
+        ({"scheduler_max_warmup_fraction": -0.1}, "`scheduler_max_warmup_fraction` must be >= 0, got -0.1"),
     ],
 )
 def test_invalid_values_are_named(overrides, message):
@@ -70,11 +71,14 @@ def test_invalid_values_are_named(overrides, message):
         JuicerDPConfig(device="cpu", **overrides)
 
 
-@pytest.mark.parametrize(("steps", "warmup"), [(300, 30), (100_000, 500)])
-def test_warmup_is_at_most_a_tenth_of_the_run(steps, warmup):
+@pytest.mark.parametrize(
+    ("steps", "fraction", "warmup"), [(300, 0.1, 30), (100_000, 0.1, 500), (300, 1000, 500)]
+)
+def test_warmup_is_capped_at_a_fraction_of_the_run(steps, fraction, warmup):
     parameter = torch.nn.Parameter(torch.zeros(1))
     optimizer = torch.optim.Adam([parameter], lr=1.0)
-    scheduler = JuicerDPConfig(device="cpu").get_scheduler_preset().build(optimizer, steps)
+    config = JuicerDPConfig(device="cpu", scheduler_max_warmup_fraction=fraction)
+    scheduler = config.get_scheduler_preset().build(optimizer, steps)
     rates = []
     for _ in range(warmup + 1):
         rates.append(optimizer.param_groups[0]["lr"])

@@ -178,7 +178,8 @@ class JuicerDPConfig(PreTrainedConfig):
     optimizer_eps: float = 1e-8
     optimizer_weight_decay: float = 1e-6
     scheduler_name: str = "cosine"
-    # Linear warm-up steps, but at most `scheduler_max_warmup_fraction` of the run.
+    # Linear warm-up steps, but at most `scheduler_max_warmup_fraction` of the run's steps (a fraction at
+    # or above scheduler_warmup_steps / steps leaves the warm-up whole, even longer than the run).
     scheduler_warmup_steps: int = 500
     scheduler_max_warmup_fraction: float = 0.1
 
@@ -266,9 +267,9 @@ class JuicerDPConfig(PreTrainedConfig):
             )
         if not 0 < self.ema_decay < 1:
             raise ValueError(f"`ema_decay` must be in (0, 1), got {self.ema_decay}.")
-        if not 0 <= self.scheduler_max_warmup_fraction <= 1:
+        if not self.scheduler_max_warmup_fraction >= 0:
             raise ValueError(
-                f"`scheduler_max_warmup_fraction` must be in [0, 1], got {self.scheduler_max_warmup_fraction}."
+                f"`scheduler_max_warmup_fraction` must be >= 0, got {self.scheduler_max_warmup_fraction}."
             )
 
     # ---- LeRobot interface ----
