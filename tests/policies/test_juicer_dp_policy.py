@@ -123,7 +123,8 @@ def test_save_load_round_trip_gives_identical_actions(make_config, tmp_path, use
 
 
 def test_ema_tracks_weights_and_drives_evaluation(make_config):
-    config = make_config(use_ema=True, ema_decay=0.9)
+    # Unclipped samples: the shifted weights below would saturate a clipped clean-chunk prediction.
+    config = make_config(use_ema=True, ema_decay=0.9, clip_sample=False)
     policy = JuicerDPPolicy(config)
     assert not any(p.requires_grad for p in policy.ema_model.parameters())
     assert {id(p) for p in policy.get_optim_params()}.isdisjoint(id(p) for p in policy.ema_model.parameters())

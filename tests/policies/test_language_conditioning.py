@@ -89,7 +89,7 @@ def test_policy_fits_the_standardisation_on_the_dataset_instructions(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(1800)  # 200 steps of the default 65M-weight U-Net: about 3 min alone, more under load
+@pytest.mark.timeout(1800)  # 200 steps of the default U-Net on a shared CPU
 def test_lerobot_train_defaults_follow_two_nearly_parallel_instructions(tmp_path):
     """A few hundred CPU steps with the defaults; only the flags any CPU run needs are passed."""
     root, clip, out = tmp_path / "two_task", tmp_path / "clip", tmp_path / "run"
