@@ -7,7 +7,8 @@ Each episode is `ExploreProducer` with the hand-written plan of its task (`explo
 state-only env, seeds 0..N-1: what the executor and the skills achieve when planning is perfect (the
 paper's Table 3 separation of execution from planning errors). An episode succeeds by the task's own
 check. Columns: successes / tries, the mean simulated seconds of a successful episode, the mean retries
-per episode and the mean wall-clock seconds per episode; the most common failure reason follows.
+per episode, and the CPU seconds of this process per episode (planning and simulation; the machine's
+load does not change it as it does wall-clock time); the most common failure reason follows.
 """
 
 from __future__ import annotations
@@ -29,11 +30,11 @@ def run_cell(task: str, robot: str, seeds: int, retry: bool) -> dict:
 
     env = JuicerEnv(task=task, robot=robot, obs_type="state")
     producer = ExploreProducer(retry=retry)
-    wins, sim, retries, walls, reasons = 0, [], [], [], Counter()
+    wins, sim, retries, cpu, reasons = 0, [], [], [], Counter()
     for seed in range(seeds):
-        begin = time.perf_counter()
+        begin = time.process_time()
         episode = producer(env, seed)
-        walls.append(time.perf_counter() - begin)
+        cpu.append(time.process_time() - begin)
         retries.append(episode.metadata["retries"])
         if episode.success:
             wins += 1
@@ -48,7 +49,7 @@ def run_cell(task: str, robot: str, seeds: int, retry: bool) -> dict:
         "tries": seeds,
         "sim_s": float(np.mean(sim)) if sim else float("nan"),
         "retries": float(np.mean(retries)),
-        "wall_s": float(np.mean(walls)),
+        "cpu_s": float(np.mean(cpu)),
         "failure": reasons.most_common(1)[0][0] if reasons else "",
     }
 
@@ -66,16 +67,19 @@ def main() -> None:
     tasks = args.tasks or tasks_with_plans()
     cells = [(t, r, args.seeds, not args.no_retry) for t in tasks for r in args.robots]
     with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
-        rows = list(pool.map(run_cell, *zip(*cells, strict=True)))
+        rows = []
+        for row in pool.map(run_cell, *zip(*cells, strict=True)):
+            rows.append(row)
+            print(f"done {row['task']} {row['robot']}: {row['wins']}/{row['tries']}", flush=True)
     mode = "without retry" if args.no_retry else "with verify & retry"
     print(f"oracle exploration {mode}, seeds 0-{args.seeds - 1}")
     print(
-        f"{'task':<28} {'robot':<6} {'success':>9} {'sim s/success':>14} {'retries':>8} {'wall s':>7}  most common failure"
+        f"{'task':<28} {'robot':<6} {'success':>9} {'sim s/success':>14} {'retries':>8} {'cpu s':>7}  most common failure"
     )
     for row in rows:
         print(
             f"{row['task']:<28} {row['robot']:<6} {row['wins']:>4}/{row['tries']:<4} {row['sim_s']:>14.1f} "
-            f"{row['retries']:>8.1f} {row['wall_s']:>7.1f}  {row['failure']}"
+            f"{row['retries']:>8.1f} {row['cpu_s']:>7.1f}  {row['failure']}"
         )
 
 

@@ -53,6 +53,10 @@ class ExploreConfig:
     articulated_max_from_down: float = np.deg2rad(100.0)
     pregrasp: tuple[float, float] = (0.1, 0.2)  # m back along the approach; picks lift back by as much
     jaw_margin: float = 0.004  # m of the open gap left free around the widest graspable object
+    # Grasps of a hinged part close at least this far from the hinge's axis (see `skills.grasp_link`).
+    hinge_closing_angle: float = np.deg2rad(50.0)
+    # A hinge is turned with the hand turning along unless that covers less of the arc than this.
+    turn_share: float = 0.8
     feasible_grasps: int = 4  # reachable grasps tried for a free-space path per attempt
     placement: SurfacePlacementConfig = SurfacePlacementConfig()
     feasible_placements: int = 3

@@ -30,7 +30,7 @@ if TYPE_CHECKING:
     from lerobot_juicer.explore.tree import TaskNode
 
 MAX_RETRIES = 100  # ScalingUp's attempts per node
-MAX_REASONS = 5  # failure reasons kept per segment
+MAX_REASONS = 5  # failure reasons kept per segment: the latest
 
 
 @dataclass(frozen=True)
@@ -125,8 +125,8 @@ class Executor:
                 before = ctl.frame_index
                 completed = self._try(body, seg)
                 seg.success = check(init, self.ctx.state()) if check is not None else completed
-                if completed and not seg.success and len(seg.reasons) < MAX_REASONS:
-                    seg.reasons.append("its check does not hold")
+                if completed and not seg.success:
+                    _note(seg, "its check does not hold")
                 if seg.success or attempt == limit:
                     break
                 recover(self.ctx)
@@ -146,8 +146,7 @@ class Executor:
             body()
             return True
         except (SkillFailed, PlanningFailed) as err:
-            if len(seg.reasons) < MAX_REASONS:
-                seg.reasons.append(str(err))
+            _note(seg, str(err))
             return False
 
     def _count_idle(self, before: int, seg: Segment) -> None:
@@ -155,6 +154,11 @@ class Executor:
         if self._idle >= self.config.max_idle_attempts:
             last = seg.reasons[-1] if seg.reasons else "the check does not hold"
             raise EpisodeOver(f"{self._idle} attempts in a row moved nothing ({last})")
+
+
+def _note(seg: Segment, reason: str) -> None:
+    seg.reasons.append(reason)
+    del seg.reasons[:-MAX_REASONS]
 
 
 def explore_episode(

@@ -34,6 +34,7 @@ from lerobot_juicer.datagen.experts.primitives.motions import (
     joint_motion_segment,
     joint_motion_steps,
     project_reachable,
+    smoothstep,
 )
 from lerobot_juicer.datagen.experts.primitives.planner import time_parametrize
 from lerobot_juicer.datagen.experts.primitives.surface_placement import feasible_surface_placements
@@ -55,15 +56,16 @@ class SkillFailed(RuntimeError):  # noqa: N818  (reads as a sentence: `except Sk
 
 @dataclass(frozen=True)
 class Grasped:
-    """ScalingUp's grasp check: the gripper closed, the link touched, and only by the robot."""
+    """ScalingUp's grasp check (the gripper closed, the link touched only by the robot), and held between
+    two of the robot's bodies: a link one finger merely rests on is not held."""
 
     link: str
 
     def __call__(self, init_state: EnvState, final_state: EnvState) -> bool:
         contacts = final_state.link(self.link).contacts
-        return (
-            final_state.gripper_closed and bool(contacts) and all(c.other_object == ROBOT for c in contacts)
-        )
+        if not final_state.gripper_closed or not contacts or any(c.other_object != ROBOT for c in contacts):
+            return False
+        return len({c.other_link for c in contacts}) >= 2
 
 
 @dataclass(frozen=True)
@@ -143,6 +145,12 @@ def grasp_link(ctx: SkillContext, link: str, lift: bool) -> None:
     cfg = ctx.grasp_config(articulated)
     world_from_link = ctx.pose(link)
     candidates = grasp_candidates(RayCaster(ctx.mesh(link)), ctx.group(link), ctx.robot, ctx.rngs.grasp, cfg)
+    joint = ctx.state().joint(link)
+    if joint is not None and joint.kind == "revolute":
+        # Pads squeezing along the hinge axis hold the part against turning by torsional friction only.
+        axis = np.asarray(joint.axis) @ world_from_link[:3, :3]  # link frame
+        limit = np.cos(ctx.config.hinge_closing_angle)
+        candidates = [g for g in candidates if abs(g.part_from_tcp[:3, 0] @ axis) <= limit]
     ctx.checker.sync(ctx.env.data)
     feasible = feasible_grasps(
         candidates,
@@ -242,26 +250,33 @@ def move_joint(ctx: SkillContext, link: str, toward_max: bool) -> None:
         raise SkillFailed(f"the {link} has no revolute or prismatic joint")
     amount = (joint.high if toward_max else joint.low) - joint.value
     if abs(amount) > 1e-3 * (joint.high - joint.low):
-        ctx.play(
-            _joint_path(
-                ctx, JointMotion(joint.kind, tuple(joint.axis), float(amount), tuple(joint.position))
-            ),
-            ctx.g_closed,
-        )
+        motion = JointMotion(joint.kind, tuple(joint.axis), float(amount), tuple(joint.position))
+        ctx.play(_joint_path(ctx, motion), ctx.g_closed)
+        ctx.hold(ctx.config.settle_seconds)  # the servos catch up with the last pose before letting go
     release(ctx)
 
 
 def _joint_path(ctx: SkillContext, motion: JointMotion) -> np.ndarray:
-    """The longest reachable part of the motion: a hinge's with the hand turning along, or, when the arm
-    cannot turn that far (a 5-DoF wrist at its limit), with the handle rolling in the fingers."""
+    """The reachable part of the motion: a hinge's with the hand turning along; when the arm covers less
+    than `turn_share` of the arc that way (a 5-DoF wrist at its limit) and more with the hand kept as it
+    is (the handle turning in the fingers), that one."""
     q_arm, tol = ctx.q_now()[:-1], ctx.config.placement.planar_tol
     best = joint_motion_segment(ctx.ik, q_arm, motion, ctx.line, truncate=True, planar_tol=tol)
-    full = joint_motion_steps(ctx.ik.pose(q_arm), motion, ctx.line)
-    if motion.kind == "revolute" and len(best) < full:
+    covered = _covered(ctx, q_arm, motion, len(best))
+    if motion.kind == "revolute" and covered < ctx.config.turn_share:
         rolled = replace(motion, turn_hand=False)
         other = joint_motion_segment(ctx.ik, q_arm, rolled, ctx.line, truncate=True, planar_tol=tol)
-        best = other if len(other) > len(best) else best
+        best = other if _covered(ctx, q_arm, rolled, len(other)) > covered else best
     return best
+
+
+def _covered(ctx: SkillContext, q_arm: np.ndarray, motion: JointMotion, steps: int) -> float:
+    """Share of a joint motion done after its first `steps` (eased) poses."""
+    return (
+        float(smoothstep(joint_motion_steps(ctx.ik.pose(q_arm), motion, ctx.line))[steps - 1])
+        if steps
+        else 0.0
+    )
 
 
 def release(ctx: SkillContext) -> None:

@@ -113,17 +113,19 @@ def skill_context(env: JuicerEnv, seed: int, deadline: float | None = None) -> S
     return SkillContext(env, controller, Tools.for_env(env, config), ExploreRngs.for_seed(seed), config)
 
 
-def joint_history(env: JuicerEnv, frames, joint: str) -> np.ndarray:
-    """The named joint's position in every recorded frame (restored on a scratch copy of the data)."""
+def scratch_data(env: JuicerEnv, sim_state: np.ndarray) -> mujoco.MjData:
+    """A recorded simulation state on a data of its own (the env's own data untouched), forwarded."""
     spec = mujoco.mjtState.mjSTATE_INTEGRATION
-    n = mujoco.mj_stateSize(env.model, spec)
-    scratch = mujoco.MjData(env.model)
+    data = mujoco.MjData(env.model)
+    mujoco.mj_setState(env.model, data, sim_state[: mujoco.mj_stateSize(env.model, spec)], spec)
+    mujoco.mj_forward(env.model, data)
+    return data
+
+
+def joint_history(env: JuicerEnv, frames, joint: str) -> np.ndarray:
+    """The named joint's position in every recorded frame."""
     adr = env.model.joint("part/" + joint).qposadr[0]
-    out = []
-    for frame in frames:
-        mujoco.mj_setState(env.model, scratch, frame.sim_state[:n], spec)
-        out.append(scratch.qpos[adr])
-    return np.array(out)
+    return np.array([scratch_data(env, frame.sim_state).qpos[adr] for frame in frames])
 
 
 @pytest.fixture(scope="module")

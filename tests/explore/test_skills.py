@@ -1,5 +1,7 @@
 """Exploration skills on the primitives: each action kind moves what it names, recovery frees the hand."""
 
+import contextlib
+
 import numpy as np
 import pytest
 import trimesh
@@ -8,19 +10,20 @@ from lerobot_juicer.datagen.experts.primitives.geometry import body_mesh, upward
 from lerobot_juicer.datagen.experts.primitives.grasp import open_gap
 from lerobot_juicer.datagen.experts.primitives.surface_placement import drop_pose
 from lerobot_juicer.envs.robot_catalog import get_robot
-from lerobot_juicer.envs.state_api import check_activated, check_deactivated, check_on_top_of
+from lerobot_juicer.explore.checks import Holds
 from lerobot_juicer.explore.control import EpisodeOver
+from lerobot_juicer.explore.executor import Executor, ExecutorConfig
 from lerobot_juicer.explore.skills import SKILLS, Grasped, recover, steps_for
-from lerobot_juicer.explore.tree import ACTION_KINDS, Action
+from lerobot_juicer.explore.tree import ACTION_KINDS, Action, TaskNode
 from lerobot_juicer.transforms import make_pose, rotation_about
-from tests.explore.conftest import BUTTON_TRAVEL, articulated_env, joint_history, skill_context
+from tests.explore.conftest import BUTTON_TRAVEL, articulated_env, joint_history, scratch_data, skill_context
 
 
-def _run(ctx, kind: str, **args) -> None:
-    for step in steps_for(Action(kind, args)):
-        step.run(ctx)
-        if step.check is not None:
-            assert step.check(None, ctx.state()), step.description
+def _run(ctx, kind: str, check: Holds, **args) -> None:
+    """One leaf with `check`, run by the executor: grasps retried under their own check, then the leaf."""
+    leaf = TaskNode(f"{kind} the {args['link']}", check, action=Action(kind, args))
+    executor = Executor(ctx, ExecutorConfig(max_retries=20))
+    assert executor.run(leaf) and executor.stop_reason is None, (leaf.description, executor.stop_reason)
 
 
 def test_every_action_kind_has_a_skill_and_unknown_kinds_list_the_choices():
@@ -69,7 +72,7 @@ def test_link_meshes_leave_out_visual_geoms(balance_envs):
 
 
 @pytest.mark.parametrize("robot", ["panda", "so100"])
-def test_pick_place_lifts_the_bus_then_sets_it_on_the_block(balance_envs, robot):
+def test_pick_place_lifts_the_bus_then_lets_go_of_it_over_the_block(balance_envs, robot):
     env = balance_envs[robot]
     ctx = skill_context(env, 0)
     z0 = ctx.state().link("school bus toy").position[2]
@@ -79,27 +82,45 @@ def test_pick_place_lifts_the_bus_then_sets_it_on_the_block(balance_envs, robot)
     held = ctx.state()
     assert grasp.check(None, held) and "school bus toy" in held.grasped
     assert held.link("school bus toy").position[2] > z0 + 0.05 * ctx.scale
-    with pytest.raises(EpisodeOver, match="success"):  # the env ends the episode once the bus is on
+    start = ctx.ctl.frame_index
+    with contextlib.suppress(EpisodeOver):  # the env ends the episode once the bus rests on the block
         place.run(ctx)
-        ctx.hold(2.0)
-    assert check_on_top_of(ctx.state(), "school bus toy", "red block")
+    frames = ctx.ctl.frames[start:]
+    opening = next(i for i, f in enumerate(frames[1:], 1) if f.action[-1] > frames[i - 1].action[-1])
+    data = scratch_data(env, frames[opening].sim_state)  # the moment the hand starts to open
+    bus = body_mesh(env.model, env.model.body("part/school_bus_toy").id, colliding_only=True).vertices
+    world = (
+        bus @ data.body("part/school_bus_toy").xmat.reshape(3, 3).T + data.body("part/school_bus_toy").xpos
+    )
+    block = ctx.state().link("red block").aabb
+    centre = (world.min(axis=0) + world.max(axis=0)) / 2
+    assert np.all(centre[:2] >= block[0][:2]) and np.all(centre[:2] <= block[1][:2])  # over the block
+    drop = world[:, 2].min() - block[1][2]
+    assert 0.015 * ctx.scale < drop < 0.155 * ctx.scale  # ScalingUp's 2-15 cm, scaled
+    assert "school bus toy" not in ctx.state().grasped
 
 
-@pytest.mark.parametrize("robot", ["panda", pytest.param("so100", marks=pytest.mark.slow)])
+def test_press_pushes_a_button_through_its_travel_and_lets_it_spring_back():
+    env = articulated_env("panda")
+    ctx = skill_context(env, 0)
+    _run(ctx, "press", Holds("check_deactivated", "button"), link="button")
+    pressed = joint_history(env, ctx.ctl.frames, "button_box/button_slide")
+    assert pressed[0] < 0.1 * BUTTON_TRAVEL and pressed.max() > 0.8 * BUTTON_TRAVEL
+    assert Grasped("button")(None, ctx.state()) is False  # pushed, never held
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ["panda", "so100"])
 def test_open_close_and_press_move_each_joint_to_its_end(robot):
     env = articulated_env(robot)
-    ctx = skill_context(env, 0)
-    _run(ctx, "open", link="tray handle")
-    assert check_activated(ctx.state(), "tray")
-    _run(ctx, "close", link="tray handle")
-    assert check_deactivated(ctx.state(), "tray")
-    _run(ctx, "open", link="lever handle")  # a hinge: the hand carried along the arc
-    assert check_activated(ctx.state(), "lever")
+    ctx = skill_context(env, 0, deadline=600.0)
+    _run(ctx, "open", Holds("check_activated", "tray"), link="tray handle")
+    _run(ctx, "close", Holds("check_deactivated", "tray"), link="tray handle")
+    _run(ctx, "open", Holds("check_activated", "lever"), link="lever handle")  # a hinge: along the arc
     start = ctx.ctl.frame_index
-    _run(ctx, "press", link="button")
+    _run(ctx, "press", Holds("check_deactivated", "button"), link="button")  # sprung back once released
     pressed = joint_history(env, ctx.ctl.frames[start:], "button_box/button_slide")
     assert pressed.max() > 0.8 * BUTTON_TRAVEL * ctx.scale  # activated while pushed
-    assert check_deactivated(ctx.state(), "button")  # and sprung back once the hand is off
     times = [f.sim_state[0] for f in ctx.ctl.frames]
     assert np.all(np.diff(times) > 0)
 

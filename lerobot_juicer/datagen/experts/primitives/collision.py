@@ -119,3 +119,19 @@ class CollisionChecker:
 
     def is_valid(self, q: np.ndarray, query: CollisionQuery = CollisionQuery()) -> bool:
         return not self.collisions(q, query)
+
+    def part_is_free(self, part: str, world_from_part: np.ndarray) -> bool:
+        """Whether a free part posed at `world_from_part`, the scene as synced, stays clear of everything
+        but the robot (which is about to move): a cheap test of a goal pose before any IK."""
+        self.data.qpos[:] = self._scene_qpos
+        adr = self.model.joint(PART_PREFIX + part).qposadr[0]
+        self.data.qpos[adr : adr + 3] = world_from_part[:3, 3]
+        self.data.qpos[adr + 3 : adr + 7] = quat_wxyz(world_from_part)
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_collision(self.model, self.data)
+        n = self.data.ncon
+        for (g1, g2), dist in zip(self.data.contact.geom[:n], self.data.contact.dist[:n], strict=True):
+            a, b = self._group_of_geom[g1], self._group_of_geom[g2]
+            if part in (a, b) and dist < -self.penetration_tol and not {a, b} & {ROBOT, FINGERS}:
+                return False
+        return True

@@ -2,10 +2,13 @@
 
 ScalingUp's place-on-link primitive: sample points of the target link's surface whose outward normal
 points up, hold the object a random height above one of them with a random turn about the vertical,
-and let go. Here the held object's box (its bottom face's centre) is what goes over the point, so
-the object, not the hand, lands where the point is. A candidate is feasible when the arm reaches the
-place pose and the pre-place pose straight above it, both free of collisions with the object
-rigidly attached to the hand.
+and let go. A candidate is feasible when the arm reaches the place pose and the pre-place pose
+straight above it, both free of collisions with the object rigidly attached to the hand. Changed from
+ScalingUp: the held object's box (its bottom face's centre), not the hand, goes over the point; the
+points are tried from the lowest surface up, not in a random order (`lowest_first`); each point gets
+several random turns, the first where the object alone fits is kept (a narrow opening needs the
+right one); a 5-DoF arm draws its turn among those it can hold and leans the object outward where it
+reaches nothing else.
 """
 
 from __future__ import annotations
@@ -29,6 +32,11 @@ class SurfacePlacementConfig:
     height: tuple[float, float] = (0.02, 0.15)  # the object's bottom above the surface point
     preplace: tuple[float, float] = (0.05, 0.35)  # the pre-place pose above the place pose
     planar_tol: float = np.deg2rad(10.0)  # 5-DoF arms: largest turn of a pose into the arm's plane
+    # 5-DoF arms: leans (rad) of the held object tried in turn where the arm reaches no point holding it
+    # as grasped (a hand straight down reaches less far than one pointing forward).
+    tilts: tuple[float, ...] = (0.0, np.deg2rad(25.0), np.deg2rad(50.0))
+    band: float = 0.01  # points are tried lowest first, in a random order within bands this high
+    yaw_tries: int = 8  # random turns tried per point for one the object fits in (a cheap test, no IK)
 
 
 @dataclass(frozen=True)
@@ -41,16 +49,54 @@ class SurfacePlacement:
 
 
 def drop_pose(
-    world_from_object: np.ndarray, vertices: np.ndarray, point: np.ndarray, height: float, yaw: float
+    world_from_object: np.ndarray,
+    vertices: np.ndarray,
+    point: np.ndarray,
+    height: float,
+    yaw: float,
+    tilt: float = 0.0,
 ) -> np.ndarray:
-    """The object's pose turned by `yaw` about the vertical, its box's bottom centre `height` above
-    `point` (`vertices`: the object's geometry in its own frame)."""
-    rot = rotation_about([0.0, 0.0, 1.0], yaw) @ world_from_object[:3, :3]
+    """The object's pose turned by `yaw` about the vertical (then leaned by `tilt` away from the arm's
+    base, see `lean`), its box's bottom centre `height` above `point` (`vertices`: the object's
+    geometry in its own frame)."""
+    rot = lean(point, tilt) @ rotation_about([0.0, 0.0, 1.0], yaw) @ world_from_object[:3, :3]
     turned = vertices @ rot.T
     lo, hi = turned.min(axis=0), turned.max(axis=0)
     centre = (lo + hi) / 2
     position = np.array([point[0] - centre[0], point[1] - centre[1], point[2] + height - lo[2]])
     return make_pose(position, rot)
+
+
+def lowest_first(points: np.ndarray, band: float, rng: np.random.Generator) -> np.ndarray:
+    """Indices of the points from the lowest surface up, in a random order within each `band` of height:
+    in a container its floor comes before the tops of its walls, off which a dropped object tips."""
+    heights = np.floor((points[:, 2] - points[:, 2].min()) / band) if len(points) else np.zeros(0)
+    return np.lexsort((rng.permutation(len(points)), heights))
+
+
+def lean(point: np.ndarray, tilt: float) -> np.ndarray:
+    """The rotation that tips what is held at `point` by `tilt` (rad) about the horizontal axis across
+    the arm's plane, so that a hand pointing down there leans its approach outward, away from the base:
+    how a 5-DoF arm reaches further than it can straight down."""
+    if tilt == 0.0:
+        return np.eye(3)
+    radial = np.array([point[0], point[1], 0.0])
+    across = np.cross([0.0, 0.0, 1.0], radial / max(np.linalg.norm(radial), 1e-9))
+    return rotation_about(across, -tilt)
+
+
+def arm_plane_yaw(robot, approach: np.ndarray, position: np.ndarray, yaw: float, max_angle: float) -> float:
+    """For a 5-DoF arm, the turn about the vertical nearest `yaw` that keeps a tilted `approach` in the
+    arm's plane at `position` (the other turns are out of its reach); `yaw` itself for arms with 6+
+    joints and for approaches within `max_angle` of vertical, which any turn keeps in the plane."""
+    horizontal = np.hypot(approach[0], approach[1])
+    if len(robot.joints) >= 6 or horizontal < np.sin(max_angle):
+        return yaw
+    radial = np.arctan2(position[1], position[0])
+    base = radial - np.arctan2(approach[1], approach[0])
+    options = np.array([base, base + np.pi])
+    gap = np.abs((options - yaw + np.pi) % (2 * np.pi) - np.pi)
+    return float(options[np.argmin(gap)])
 
 
 def feasible_surface_placements(
@@ -68,17 +114,50 @@ def feasible_surface_placements(
     limit: int,
 ) -> list[SurfacePlacement]:
     """The first `limit` of the points (in a random order, each with a random height, turn and
-    pre-place distance) whose place and pre-place poses the arm reaches without collisions."""
+    pre-place distance) whose place and pre-place poses the arm reaches without collisions. A 5-DoF
+    arm's turn is drawn among those it can hold (`arm_plane_yaw`); where it reaches no point with the
+    object as it holds it, the points are tried again leaning it by each of `cfg.tilts` (`lean`)."""
+    tilts = cfg.tilts if len(ik.robot.joints) < 6 else (0.0,)
+    out: list[SurfacePlacement] = []
+    for tilt in tilts:
+        out = _placements(
+            held,
+            world_from_object,
+            vertices,
+            points,
+            rng,
+            ik,
+            checker,
+            gripper_q,
+            seeds,
+            cfg,
+            scale,
+            limit,
+            tilt,
+        )
+        if out:
+            break
+    return out
+
+
+def _placements(
+    held, world_from_object, vertices, points, rng, ik, checker, gripper_q, seeds, cfg, scale, limit, tilt
+):
     object_from_tcp = invert(held.tcp_from_part)
+    approach = (world_from_object @ object_from_tcp)[:3, 2]
     carrying = CollisionQuery(held)
     out = []
-    for i in rng.permutation(len(points)):
+    for i in lowest_first(points, cfg.band * scale, rng):
         height = rng.uniform(*cfg.height) * scale
-        yaw = rng.uniform(-np.pi, np.pi)
+        yaws = rng.uniform(-np.pi, np.pi, cfg.yaw_tries)
         lift = rng.uniform(*cfg.preplace) * scale
         if out_of_reach(ik.robot, points[i]):
             continue
-        goal = drop_pose(world_from_object, vertices, points[i], height, yaw)
+        goal = _free_goal(
+            held.name, world_from_object, vertices, points[i], height, yaws, tilt, approach, ik, checker, cfg
+        )
+        if goal is None:
+            continue
         place = project_reachable(ik.robot, goal @ object_from_tcp, goal[:3, 3], cfg.planar_tol)
         if place is None:
             continue
@@ -94,3 +173,13 @@ def feasible_surface_placements(
         if len(out) >= limit:
             break
     return out
+
+
+def _free_goal(name, world_from_object, vertices, point, height, yaws, tilt, approach, ik, checker, cfg):
+    """The object's drop pose over `point` for the first of the turns where it touches nothing."""
+    for yaw in yaws:
+        turn = arm_plane_yaw(ik.robot, approach, point, float(yaw), cfg.planar_tol)
+        goal = drop_pose(world_from_object, vertices, point, height, turn, tilt)
+        if checker.part_is_free(name, goal):
+            return goal
+    return None
