@@ -16,7 +16,7 @@ from lerobot_juicer.explore.executor import Executor, ExecutorConfig
 from lerobot_juicer.explore.skills import SKILLS, Grasped, recover, steps_for
 from lerobot_juicer.explore.tree import ACTION_KINDS, Action, TaskNode
 from lerobot_juicer.transforms import make_pose, rotation_about
-from tests.explore.conftest import BUTTON_TRAVEL, articulated_env, joint_history, scratch_data, skill_context
+from tests.explore.scenes import BUTTON_TRAVEL, articulated_env, joint_history, scratch_data, skill_context
 
 
 def _run(ctx, kind: str, check: Holds, **args) -> None:
