@@ -15,7 +15,12 @@ import numpy as np
 
 from lerobot_juicer.datagen.experts.primitives.collision import CollisionChecker, CollisionQuery
 from lerobot_juicer.datagen.experts.primitives.geometry import body_mesh
-from lerobot_juicer.datagen.experts.primitives.grasp import GRIPPER_CLOSED, GraspConfig, gripper_opening
+from lerobot_juicer.datagen.experts.primitives.grasp import (
+    GRIPPER_CLOSED,
+    GraspConfig,
+    gripper_opening,
+    open_gap,
+)
 from lerobot_juicer.datagen.experts.primitives.motions import (
     CartesianConfig,
     cartesian_segment,
@@ -155,8 +160,6 @@ class SkillContext:
 
     def grasp_config(self, articulated: bool) -> GraspConfig:
         """This episode's grasp settings: widths the open hand straddles, a sampled pre-grasp distance."""
-        from lerobot_juicer.datagen.experts.primitives.grasp import open_gap
-
         cfg = self.config
         gap = open_gap(self.robot, cfg.open_command[self.robot.gripper.kind])
         return replace(
@@ -189,7 +192,10 @@ class SkillContext:
 
         seed = int(self.rngs.motion.integers(2**31))
         planner = JointPlanner(self.bounds, valid, replace(self.config.planner, seed=seed))
-        return time_parametrize(planner.plan(q_from, q_to).path, self.timing)
+        # A measured configuration may sit a hair past a soft joint limit; the planner's space is closed.
+        lo, hi = self.bounds[:, 0], self.bounds[:, 1]
+        path = planner.plan(np.clip(q_from, lo, hi), np.clip(q_to, lo, hi)).path
+        return time_parametrize(path, self.timing)
 
     def line_to(
         self, goal: np.ndarray, q_from: np.ndarray | None = None, truncate: bool = False
