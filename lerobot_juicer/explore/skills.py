@@ -141,11 +141,10 @@ def _press(action: Action) -> list[Step]:
 def grasp_link(ctx: SkillContext, link: str, lift: bool) -> None:
     """Grasp `link`: path to a sampled pre-grasp, straight approach, close, settle; with `lift`, back up
     vertically by the pre-grasp distance (a free object comes off its support)."""
-    articulated = ctx.state().joint(link) is not None
-    cfg = ctx.grasp_config(articulated)
+    joint = ctx.state().joint(link)
+    cfg = ctx.grasp_config(articulated=joint is not None)
     world_from_link = ctx.pose(link)
     candidates = grasp_candidates(RayCaster(ctx.mesh(link)), ctx.group(link), ctx.robot, ctx.rngs.grasp, cfg)
-    joint = ctx.state().joint(link)
     if joint is not None and joint.kind == "revolute":
         # Pads squeezing along the hinge axis hold the part against turning by torsional friction only.
         axis = np.asarray(joint.axis) @ world_from_link[:3, :3]  # link frame
