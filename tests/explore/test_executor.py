@@ -144,6 +144,7 @@ def test_tree_and_executor_reject_malformed_plans(balance_envs):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1200)  # a worker process, its writer, and the merge
 def test_explored_episodes_go_through_the_shared_runner(tmp_path):
     from lerobot_juicer.datagen.dataset.config import DatasetConfig, GenerationConfig
     from lerobot_juicer.datagen.dataset.generate import generate_for_env

@@ -85,6 +85,7 @@ def test_plans_name_what_each_robots_scene_has_and_root_checks_agree_with_the_ta
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1800)  # ten episodes
 @pytest.mark.parametrize("robot", ["panda", "so100"])
 def test_oracle_balances_the_bus_on_most_seeds(robot, balance_envs):
     """Seeds 0-9 of the oracle plan with verify & retry (measured 10/10 on both arms)."""

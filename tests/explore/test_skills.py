@@ -111,18 +111,22 @@ def test_press_pushes_a_button_through_its_travel_and_lets_it_spring_back():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("robot", ["panda", "so100"])
-def test_open_close_and_press_move_each_joint_to_its_end(robot):
+def test_open_and_close_slide_the_tray_to_each_end_of_its_travel(robot):
     env = articulated_env(robot)
     ctx = skill_context(env, 0, deadline=600.0)
     _run(ctx, "open", Holds("check_activated", "tray"), link="tray handle")
     _run(ctx, "close", Holds("check_deactivated", "tray"), link="tray handle")
-    _run(ctx, "open", Holds("check_activated", "lever"), link="lever handle")  # a hinge: along the arc
-    start = ctx.ctl.frame_index
-    _run(ctx, "press", Holds("check_deactivated", "button"), link="button")  # sprung back once released
-    pressed = joint_history(env, ctx.ctl.frames[start:], "button_box/button_slide")
-    assert pressed.max() > 0.8 * BUTTON_TRAVEL * ctx.scale  # activated while pushed
     times = [f.sim_state[0] for f in ctx.ctl.frames]
     assert np.all(np.diff(times) > 0)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1200)  # a 5-DoF wrist often needs several grasps of the small handle
+@pytest.mark.parametrize("robot", ["panda", "so100"])
+def test_open_turns_the_lever_up_about_its_hinge(robot):
+    env = articulated_env(robot)
+    ctx = skill_context(env, 0, deadline=600.0)
+    _run(ctx, "open", Holds("check_activated", "lever"), link="lever handle")
 
 
 def test_recover_opens_a_hand_closed_on_nothing_and_backs_off_a_hand_touching_something(balance_envs):
