@@ -1,86 +1,161 @@
 """Oracle exploration: successes per task × robot over seeds, with verify & retry (or without).
 
-    .venv/bin/python benchmarks/explore_oracle.py --seeds 10 [--robots panda so100] [--tasks balance]
-        [--no-retry] [--workers 2]
+    python benchmarks/explore_oracle.py --seeds 3 [--robots panda so100] [--tasks balance drawer]
+        [--no-retry] [--workers 1]
+    python benchmarks/explore_oracle.py --table          # the table again, from the results only
 
 Each episode is `ExploreProducer` with the hand-written plan of its task (`explore/oracle.py`) on a
 state-only env, seeds 0..N-1: what the executor and the skills achieve when planning is perfect (the
 paper's Table 3 separation of execution from planning errors). An episode succeeds by the task's own
-check. Columns: successes / tries, the mean simulated seconds of a successful episode, the mean retries
-per episode, and the CPU seconds of this process per episode (planning and simulation; the machine's
-load does not change it as it does wall-clock time); the most common failure reason follows.
+check. `--tasks` takes task names or domains.
+
+Every finished cell is written at once to `<results_dir>/<task>__<robot>[__no_retry].json`: one record per
+episode (seed, success, simulated seconds, retries, CPU seconds of this process, failure reason), so a
+sweep that is stopped keeps its cells and `--table` rebuilds the table from the files. The table is a grid
+task × robot of successes/episodes and the mean simulated seconds per episode; the failure reasons follow.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
+import os
 import time
-from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
-
-import numpy as np
+from pathlib import Path
 
 from lerobot_juicer.envs.robot_catalog import ROBOTS
 from lerobot_juicer.explore.oracle import tasks_with_plans
 
+RESULTS_DIR = Path(__file__).resolve().parent / "results" / "explore_oracle"
 
-def run_cell(task: str, robot: str, seeds: int, retry: bool) -> dict:
+
+def cell_path(results_dir: Path, task: str, robot: str, retry: bool) -> Path:
+    return results_dir / f"{task}__{robot}{'' if retry else '__no_retry'}.json"
+
+
+def run_cell(task: str, robot: str, seeds: list[int], retry: bool, results_dir: Path) -> dict:
+    """Run the seeds of one cell and write its record (atomically)."""
     from lerobot_juicer.envs.env import JuicerEnv
     from lerobot_juicer.explore.executor import ExploreProducer
 
     env = JuicerEnv(task=task, robot=robot, obs_type="state")
     producer = ExploreProducer(retry=retry)
-    wins, sim, retries, cpu, reasons = 0, [], [], [], Counter()
-    for seed in range(seeds):
+    episodes = []
+    for seed in seeds:
         begin = time.process_time()
         episode = producer(env, seed)
-        cpu.append(time.process_time() - begin)
-        retries.append(episode.metadata["retries"])
-        if episode.success:
-            wins += 1
-            sim.append(episode.metadata["sim_seconds"])
-        else:
-            reasons[episode.metadata.get("failure_reason", "?")[:70]] += 1
+        episodes.append(
+            {
+                "seed": seed,
+                "success": bool(episode.success),
+                "sim_seconds": round(float(episode.metadata["sim_seconds"]), 3),
+                "retries": int(episode.metadata["retries"]),
+                "cpu_seconds": round(time.process_time() - begin, 2),
+                "failure_reason": episode.metadata.get("failure_reason", ""),
+            }
+        )
     env.close()
-    return {
-        "task": task,
-        "robot": robot,
-        "wins": wins,
-        "tries": seeds,
-        "sim_s": float(np.mean(sim)) if sim else float("nan"),
-        "retries": float(np.mean(retries)),
-        "cpu_s": float(np.mean(cpu)),
-        "failure": reasons.most_common(1)[0][0] if reasons else "",
-    }
+    record = {"task": task, "robot": robot, "retry": retry, "episodes": episodes}
+    path = cell_path(results_dir, task, robot, retry)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(record, indent=1) + "\n")
+    os.replace(tmp, path)
+    return record
+
+
+def load_records(results_dir: Path, retry: bool) -> list[dict]:
+    records = [json.loads(p.read_text()) for p in sorted(Path(results_dir).glob("*.json"))]
+    return [r for r in records if r["retry"] == retry]
+
+
+def summary(record: dict) -> tuple[int, int, float]:
+    """(successes, episodes, mean simulated seconds per episode)."""
+    eps = record["episodes"]
+    sim = sum(e["sim_seconds"] for e in eps) / len(eps) if eps else math.nan
+    return sum(e["success"] for e in eps), len(eps), sim
+
+
+def table(records: list[dict], robots: list[str]) -> str:
+    """Markdown grid: one row per task (registration order), one column per robot: `wins/n (mean s)`."""
+    by_cell = {(r["task"], r["robot"]): r for r in records}
+    order = [t for t in tasks_with_plans() if any((t, robot) in by_cell for robot in robots)]
+    lines = [
+        "| task | " + " | ".join(robots) + " |",
+        "|---|" + "---|" * len(robots),
+    ]
+    wins_total, n_total = dict.fromkeys(robots, 0), dict.fromkeys(robots, 0)
+    for task in order:
+        cells = []
+        for robot in robots:
+            if (task, robot) not in by_cell:
+                cells.append("–")
+                continue
+            wins, n, sim = summary(by_cell[task, robot])
+            wins_total[robot] += wins
+            n_total[robot] += n
+            cells.append(f"{wins}/{n} ({sim:.0f} s)")
+        lines.append(f"| `{task}` | " + " | ".join(cells) + " |")
+    lines.append("| **all** | " + " | ".join(f"**{wins_total[r]}/{n_total[r]}**" for r in robots) + " |")
+    return "\n".join(lines)
+
+
+def failures(records: list[dict]) -> str:
+    lines = []
+    for r in records:
+        for e in r["episodes"]:
+            if not e["success"]:
+                lines.append(f"{r['task']} {r['robot']} seed {e['seed']}: {e['failure_reason'][:110]}")
+    return "\n".join(lines)
+
+
+def expand_tasks(names: list[str] | None) -> list[str]:
+    """Task names, a domain standing for its tasks; unknown names list the choices."""
+    from lerobot_juicer.envs.tasks.base import TASKS
+
+    planned = tasks_with_plans()
+    if not names:
+        return planned
+    out = []
+    for name in names:
+        matches = [t for t in planned if t == name or getattr(TASKS[t], "domain", None) == name]
+        if not matches:
+            raise SystemExit(f"unknown task or domain {name!r}; choose from: {', '.join(planned)}")
+        out += [t for t in matches if t not in out]
+    return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1 per cell")
+    parser.add_argument("--first_seed", type=int, default=0)
     parser.add_argument("--robots", nargs="+", default=list(ROBOTS))
-    parser.add_argument("--tasks", nargs="+", default=None, help="default: every task with a plan")
+    parser.add_argument("--tasks", nargs="+", default=None, help="tasks or domains; default: all planned")
     parser.add_argument("--no-retry", action="store_true", help="one pass through the tree (the baseline)")
     parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--results_dir", type=Path, default=RESULTS_DIR)
+    parser.add_argument("--table", action="store_true", help="print the table from the results; run nothing")
     args = parser.parse_args()
-    tasks = args.tasks or tasks_with_plans()
-    cells = [(t, r, args.seeds, not args.no_retry) for t in tasks for r in args.robots]
-    with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
-        rows = []
-        for row in pool.map(run_cell, *zip(*cells, strict=True)):
-            rows.append(row)
-            print(f"done {row['task']} {row['robot']}: {row['wins']}/{row['tries']}", flush=True)
+    retry = not args.no_retry
+    if not args.table:
+        seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+        cells = [(t, r) for t in expand_tasks(args.tasks) for r in args.robots]
+        with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
+            futures = [pool.submit(run_cell, t, r, seeds, retry, args.results_dir) for t, r in cells]
+            for future in futures:
+                record = future.result()
+                wins, n, sim = summary(record)
+                print(f"done {record['task']} {record['robot']}: {wins}/{n} ({sim:.0f} s)", flush=True)
+    records = load_records(args.results_dir, retry)
+    robots = [r for r in ROBOTS if any(rec["robot"] == r for rec in records)]
     mode = "without retry" if args.no_retry else "with verify & retry"
-    print(f"oracle exploration {mode}, seeds 0-{args.seeds - 1}")
-    print(
-        f"{'task':<28} {'robot':<6} {'success':>9} {'sim s/success':>14} {'retries':>8} {'cpu s':>7}  most common failure"
-    )
-    for row in rows:
-        print(
-            f"{row['task']:<28} {row['robot']:<6} {row['wins']:>4}/{row['tries']:<4} {row['sim_s']:>14.1f} "
-            f"{row['retries']:>8.1f} {row['cpu_s']:>7.1f}  {row['failure']}"
-        )
+    print(f"\noracle exploration {mode}: successes/episodes (mean simulated seconds per episode)\n")
+    print(table(records, robots))
+    print("\nfailures:\n" + (failures(records) or "none"))
 
 
 if __name__ == "__main__":

@@ -53,9 +53,18 @@ class ExploreConfig:
     """Settings of the exploration skills (ScalingUp's constants where it has them)."""
 
     # 500 surface samples per attempt, each with 4 approach yaws (and its own tilt and depth).
-    grasp: GraspConfig = GraspConfig(n_points=500, yaws_per_point=4, max_tilt=np.deg2rad(30.0))
+    # A pre-grasp the arm cannot back off to is tried at 60 % and 35 % of its distance.
+    grasp: GraspConfig = GraspConfig(
+        n_points=500, yaws_per_point=4, max_tilt=np.deg2rad(30.0), pregrasp_shares=(1.0, 0.6, 0.35)
+    )
     # Handles, lids and flags are often grasped from the side: approaches up to this far from straight down.
     articulated_max_from_down: float = np.deg2rad(100.0)
+    # Where no grasp of a part's handle is found, a second try (`grasp_config(pinch=True)`): a handle lying
+    # close to its part is sampled more densely, leaned further (a 5-DoF arm reaches a handle near its base
+    # only leaning outward) and pinched nearer the fingertips, which stay off the part behind it.
+    articulated_points: int = 1000
+    articulated_max_tilt: float = np.deg2rad(45.0)
+    articulated_setback: tuple[float, float] = (0.15, 0.45)  # × finger length, as `GraspConfig.tcp_setback`
     pregrasp: tuple[float, float] = (0.1, 0.2)  # m back along the approach; picks lift back by as much
     jaw_margin: float = 0.004  # m of the open gap left free around the widest graspable object
     # Grasps of a hinged part close at least this far from the hinge's axis (see `skills.grasp_link`).
@@ -158,15 +167,26 @@ class SkillContext:
         """IK seeds: the arm where it is, then at home."""
         return [self.q_now()[:-1], self.home[:-1]]
 
-    def grasp_config(self, articulated: bool) -> GraspConfig:
-        """This episode's grasp settings: widths the open hand straddles, a sampled pre-grasp distance."""
+    def grasp_config(self, articulated: bool, pinch: bool = False) -> GraspConfig:
+        """This episode's grasp settings: widths the open hand straddles, a sampled pre-grasp distance;
+        an articulated part's approaches from the side too, with `pinch` the second try's settings."""
         cfg = self.config
         gap = open_gap(self.robot, cfg.open_command[self.robot.gripper.kind])
-        return replace(
+        grasp = replace(
             cfg.grasp,
             max_width=gap - cfg.jaw_margin,
             pregrasp_distance=float(self.rngs.grasp.uniform(*cfg.pregrasp)) * self.scale,
-            max_from_down=cfg.articulated_max_from_down if articulated else cfg.grasp.max_from_down,
+        )
+        if not articulated:
+            return grasp
+        grasp = replace(grasp, max_from_down=cfg.articulated_max_from_down)
+        if not pinch:
+            return grasp
+        return replace(
+            grasp,
+            n_points=cfg.articulated_points,
+            max_tilt=cfg.articulated_max_tilt,
+            tcp_setback=cfg.articulated_setback,
         )
 
     # ------------------------------------------------------------ contacts

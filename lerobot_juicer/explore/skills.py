@@ -142,26 +142,25 @@ def grasp_link(ctx: SkillContext, link: str, lift: bool) -> None:
     """Grasp `link`: path to a sampled pre-grasp, straight approach, close, settle; with `lift`, back up
     vertically by the pre-grasp distance (a free object comes off its support)."""
     joint = ctx.state().joint(link)
-    cfg = ctx.grasp_config(articulated=joint is not None)
     world_from_link = ctx.pose(link)
-    candidates = grasp_candidates(RayCaster(ctx.mesh(link)), ctx.group(link), ctx.robot, ctx.rngs.grasp, cfg)
-    if joint is not None and joint.kind == "revolute":
-        # Pads squeezing along the hinge axis hold the part against turning by torsional friction only.
-        axis = np.asarray(joint.axis) @ world_from_link[:3, :3]  # link frame
-        limit = np.cos(ctx.config.hinge_closing_angle)
-        candidates = [g for g in candidates if abs(g.part_from_tcp[:3, 0] @ axis) <= limit]
     ctx.checker.sync(ctx.env.data)
-    feasible = feasible_grasps(
-        candidates,
-        world_from_link,
-        ctx.ik,
-        ctx.checker,
-        ctx.seeds(),
-        cfg,
-        ctx.config.feasible_grasps,
-        g_open=ctx.g_open,
-    )
-    if not feasible:
+    tries = (False, True) if joint is not None else (False,)  # a part's handle: then the pinch settings
+    for pinch in tries:
+        cfg = ctx.grasp_config(articulated=joint is not None, pinch=pinch)
+        candidates = _grasp_candidates(ctx, link, joint, world_from_link, cfg)
+        feasible = feasible_grasps(
+            candidates,
+            world_from_link,
+            ctx.ik,
+            ctx.checker,
+            ctx.seeds(),
+            cfg,
+            ctx.config.feasible_grasps,
+            g_open=ctx.g_open,
+        )
+        if feasible:
+            break
+    else:
         raise SkillFailed(f"no reachable grasp of the {link} among {len(candidates)} candidates")
     q0 = ctx.q_now()[:-1]
     reason = ""
@@ -183,6 +182,16 @@ def grasp_link(ctx: SkillContext, link: str, lift: bool) -> None:
         up = ctx.tcp()
         up[2, 3] += cfg.pregrasp_distance
         ctx.play(ctx.line_to(up, truncate=True), ctx.g_closed)
+
+
+def _grasp_candidates(ctx: SkillContext, link: str, joint, world_from_link: np.ndarray, cfg) -> list:
+    candidates = grasp_candidates(RayCaster(ctx.mesh(link)), ctx.group(link), ctx.robot, ctx.rngs.grasp, cfg)
+    if joint is not None and joint.kind == "revolute":
+        # Pads squeezing along the hinge axis hold the part against turning by torsional friction only.
+        axis = np.asarray(joint.axis) @ world_from_link[:3, :3]  # link frame
+        limit = np.cos(ctx.config.hinge_closing_angle)
+        candidates = [g for g in candidates if abs(g.part_from_tcp[:3, 0] @ axis) <= limit]
+    return candidates
 
 
 # ---------------------------------------------------------------- placing

@@ -96,3 +96,25 @@ def test_oracle_balances_the_bus_on_most_seeds(robot, balance_envs):
     for e in episodes:
         times = np.array([f.sim_state[0] for f in e.frames])
         assert np.all(np.diff(times) > 0)
+
+
+# One task per domain on the SO-100 (the README's oracle table has every task × robot). The catapult's
+# throw lands where the placement on the arm happened to put the block (ScalingUp's plan says no more),
+# so there the oracle must load the arm and fire the shot; the others must solve the task.
+SUBSET = ("balance", "catapult_closest", "transport", "mailbox", "drawer_vitamin_bottle_top")
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1200)
+@pytest.mark.parametrize("task", SUBSET)
+def test_oracle_solves_one_task_per_domain_on_so100(task):
+    env = JuicerEnv(task=task, robot="so100", obs_type="state")
+    episode = ExploreProducer()(env, seed=0)
+    reason = episode.metadata.get("failure_reason")
+    if task.startswith("catapult"):
+        loaded = episode.metadata["subtasks"][1]
+        assert loaded["description"].startswith("move the yellow block onto") and loaded["success"], reason
+        assert env.task_impl.fired_at > 0.0, reason
+    else:
+        assert episode.success, reason
+        assert episode.metadata["inferred_success"]

@@ -38,6 +38,9 @@ class GraspConfig:
     max_width: float = 0.035  # m between the contacts
     jaw_clearance: float = 5e-4  # m left between the fixed jaw and the part before closing
     pregrasp_distance: float = 0.05  # m back along the approach
+    # Shares of `pregrasp_distance` tried in turn where the arm cannot back off that far (a handle near
+    # a 5-DoF arm's base has room for a short approach only); the first the arm reaches is kept.
+    pregrasp_shares: tuple[float, ...] = (1.0,)
     max_from_down: float = np.deg2rad(60.0)  # approach vs world −z: hands come from above the table
     planar_tol: float = np.deg2rad(10.0)  # 5-DoF arms: largest turn into the arm's vertical plane
 
@@ -226,9 +229,8 @@ def feasible_grasps(
         if target is None:
             continue
         grasp = replace(grasp, part_from_tcp=invert(world_from_part) @ target)
-        pre = grasp.pregrasp(world_from_part, cfg.pregrasp_distance)
-        q_pre = ik.reach(pre, seeds)
-        if q_pre is None or not checker.is_valid(np.append(q_pre, g_open)):
+        q_pre = _reach_pregrasp(grasp, world_from_part, ik, checker, seeds, cfg, g_open)
+        if q_pre is None:
             continue
         q_grasp = ik.reach(grasp.tcp_target(world_from_part), [q_pre])
         if q_grasp is None:
@@ -240,3 +242,13 @@ def feasible_grasps(
         if len(out) >= limit:
             break
     return out
+
+
+def _reach_pregrasp(grasp, world_from_part, ik, checker, seeds, cfg: GraspConfig, g_open: float):
+    """Arm joints at the first collision-free pre-grasp the arm reaches, backing off by each of
+    `cfg.pregrasp_shares` of the pre-grasp distance in turn; None when none is."""
+    for share in cfg.pregrasp_shares:
+        q_pre = ik.reach(grasp.pregrasp(world_from_part, share * cfg.pregrasp_distance), seeds)
+        if q_pre is not None and checker.is_valid(np.append(q_pre, g_open)):
+            return q_pre
+    return None
