@@ -34,6 +34,7 @@ from lerobot_juicer.datagen.experts.primitives.motions import (
     joint_motion_segment,
     joint_motion_steps,
     project_reachable,
+    smoothstep,
 )
 from lerobot_juicer.datagen.experts.primitives.planner import time_parametrize
 from lerobot_juicer.datagen.experts.primitives.surface_placement import feasible_surface_placements
@@ -55,15 +56,16 @@ class SkillFailed(RuntimeError):  # noqa: N818  (reads as a sentence: `except Sk
 
 @dataclass(frozen=True)
 class Grasped:
-    """ScalingUp's grasp check: the gripper closed, the link touched, and only by the robot."""
+    """ScalingUp's grasp check (the gripper closed, the link touched only by the robot), and held between
+    two of the robot's bodies: a link one finger merely rests on is not held."""
 
     link: str
 
     def __call__(self, init_state: EnvState, final_state: EnvState) -> bool:
         contacts = final_state.link(self.link).contacts
-        return (
-            final_state.gripper_closed and bool(contacts) and all(c.other_object == ROBOT for c in contacts)
-        )
+        if not final_state.gripper_closed or not contacts or any(c.other_object != ROBOT for c in contacts):
+            return False
+        return len({c.other_link for c in contacts}) >= 2
 
 
 @dataclass(frozen=True)
@@ -139,22 +141,26 @@ def _press(action: Action) -> list[Step]:
 def grasp_link(ctx: SkillContext, link: str, lift: bool) -> None:
     """Grasp `link`: path to a sampled pre-grasp, straight approach, close, settle; with `lift`, back up
     vertically by the pre-grasp distance (a free object comes off its support)."""
-    articulated = ctx.state().joint(link) is not None
-    cfg = ctx.grasp_config(articulated)
+    joint = ctx.state().joint(link)
     world_from_link = ctx.pose(link)
-    candidates = grasp_candidates(RayCaster(ctx.mesh(link)), ctx.group(link), ctx.robot, ctx.rngs.grasp, cfg)
     ctx.checker.sync(ctx.env.data)
-    feasible = feasible_grasps(
-        candidates,
-        world_from_link,
-        ctx.ik,
-        ctx.checker,
-        ctx.seeds(),
-        cfg,
-        ctx.config.feasible_grasps,
-        g_open=ctx.g_open,
-    )
-    if not feasible:
+    tries = (False, True) if joint is not None else (False,)  # a part's handle: then the pinch settings
+    for pinch in tries:
+        cfg = ctx.grasp_config(articulated=joint is not None, pinch=pinch)
+        candidates = _grasp_candidates(ctx, link, joint, world_from_link, cfg)
+        feasible = feasible_grasps(
+            candidates,
+            world_from_link,
+            ctx.ik,
+            ctx.checker,
+            ctx.seeds(),
+            cfg,
+            ctx.config.feasible_grasps,
+            g_open=ctx.g_open,
+        )
+        if feasible:
+            break
+    else:
         raise SkillFailed(f"no reachable grasp of the {link} among {len(candidates)} candidates")
     q0 = ctx.q_now()[:-1]
     reason = ""
@@ -176,6 +182,16 @@ def grasp_link(ctx: SkillContext, link: str, lift: bool) -> None:
         up = ctx.tcp()
         up[2, 3] += cfg.pregrasp_distance
         ctx.play(ctx.line_to(up, truncate=True), ctx.g_closed)
+
+
+def _grasp_candidates(ctx: SkillContext, link: str, joint, world_from_link: np.ndarray, cfg) -> list:
+    candidates = grasp_candidates(RayCaster(ctx.mesh(link)), ctx.group(link), ctx.robot, ctx.rngs.grasp, cfg)
+    if joint is not None and joint.kind == "revolute":
+        # Pads squeezing along the hinge axis hold the part against turning by torsional friction only.
+        axis = np.asarray(joint.axis) @ world_from_link[:3, :3]  # link frame
+        limit = np.cos(ctx.config.hinge_closing_angle)
+        candidates = [g for g in candidates if abs(g.part_from_tcp[:3, 0] @ axis) <= limit]
+    return candidates
 
 
 # ---------------------------------------------------------------- placing
@@ -242,26 +258,33 @@ def move_joint(ctx: SkillContext, link: str, toward_max: bool) -> None:
         raise SkillFailed(f"the {link} has no revolute or prismatic joint")
     amount = (joint.high if toward_max else joint.low) - joint.value
     if abs(amount) > 1e-3 * (joint.high - joint.low):
-        ctx.play(
-            _joint_path(
-                ctx, JointMotion(joint.kind, tuple(joint.axis), float(amount), tuple(joint.position))
-            ),
-            ctx.g_closed,
-        )
+        motion = JointMotion(joint.kind, tuple(joint.axis), float(amount), tuple(joint.position))
+        ctx.play(_joint_path(ctx, motion), ctx.g_closed)
+        ctx.hold(ctx.config.settle_seconds)  # the servos catch up with the last pose before letting go
     release(ctx)
 
 
 def _joint_path(ctx: SkillContext, motion: JointMotion) -> np.ndarray:
-    """The longest reachable part of the motion: a hinge's with the hand turning along, or, when the arm
-    cannot turn that far (a 5-DoF wrist at its limit), with the handle rolling in the fingers."""
+    """The reachable part of the motion: a hinge's with the hand turning along; when the arm covers less
+    than `turn_share` of the arc that way (a 5-DoF wrist at its limit) and more with the hand kept as it
+    is (the handle turning in the fingers), that one."""
     q_arm, tol = ctx.q_now()[:-1], ctx.config.placement.planar_tol
     best = joint_motion_segment(ctx.ik, q_arm, motion, ctx.line, truncate=True, planar_tol=tol)
-    full = joint_motion_steps(ctx.ik.pose(q_arm), motion, ctx.line)
-    if motion.kind == "revolute" and len(best) < full:
+    covered = _covered(ctx, q_arm, motion, len(best))
+    if motion.kind == "revolute" and covered < ctx.config.turn_share:
         rolled = replace(motion, turn_hand=False)
         other = joint_motion_segment(ctx.ik, q_arm, rolled, ctx.line, truncate=True, planar_tol=tol)
-        best = other if len(other) > len(best) else best
+        best = other if _covered(ctx, q_arm, rolled, len(other)) > covered else best
     return best
+
+
+def _covered(ctx: SkillContext, q_arm: np.ndarray, motion: JointMotion, steps: int) -> float:
+    """Share of a joint motion done after its first `steps` (eased) poses."""
+    return (
+        float(smoothstep(joint_motion_steps(ctx.ik.pose(q_arm), motion, ctx.line))[steps - 1])
+        if steps
+        else 0.0
+    )
 
 
 def release(ctx: SkillContext) -> None:
