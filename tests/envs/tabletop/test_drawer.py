@@ -11,27 +11,10 @@ from lerobot_juicer.envs.tasks.base import PART_PREFIX
 from lerobot_juicer.envs.tasks.tabletop import domains
 from lerobot_juicer.envs.tasks.tabletop import drawer as dr
 from lerobot_juicer.envs.tasks.tabletop.base import layout_scale
+from lerobot_juicer.testing.tabletop_states import DRAWER_FLOOR, LYING
 
 TASKS = domains()["drawer"]
 LEVELS = list(dr.DRAWERS)
-
-
-def frame_quat(x, z) -> np.ndarray:
-    """The rotation taking the object's x and z axes onto `x` and `z` (drawer frame)."""
-    x, z = np.asarray(x, float), np.asarray(z, float)
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, np.column_stack([x, np.cross(z, x), z]).ravel())
-    return quat
-
-
-# Lying poses in the drawer frame (long side along the drawer's 0.248 m width) and their half-heights.
-LYING = {
-    "vitamin_bottle": (frame_quat((1, 0, 0), (0, 1, 0)), 0.031),
-    "purple_pencilcase": (frame_quat((0, 1, 0), (0, 0, 1)), 0.0355),
-    "crayon_box": (frame_quat((0, 1, 0), (1, 0, 0)), 0.0105),
-    "horse_toy": (frame_quat((0, 1, 0), (1, 0, 0)), 0.023),
-}
-FLOOR = -0.052 + 0.008  # drawer floor top, drawer frame (ScalingUp scale)
 
 
 def make(task="drawer_crayon_box_top", robot="so100"):
@@ -68,7 +51,7 @@ def put_in_open_drawer_and_close(env, name, level):
     quat_local, half = LYING[name]
     quat = np.zeros(4)
     mujoco.mju_mulQuat(quat, body.xquat, quat_local)
-    place(env, name, body.xpos + rotation @ (s * np.array([0.0, 0.0, FLOOR + half + 0.002])), quat)
+    place(env, name, body.xpos + rotation @ (s * np.array([0.0, 0.0, DRAWER_FLOOR + half + 0.002])), quat)
     mujoco.mj_forward(env.model, env.data)
     hold(env, 0.5)
     assert check_inside(env.state(), name, f"{level} drawer") and check_opened(env.state(), f"{level} drawer")
@@ -207,7 +190,7 @@ def test_handles_shut_and_open_and_open_drawers_are_reachable(robot):
             handle = env.data.body(f"{PART_PREFIX}drawer/{level}_drawer_handle").xpos
             assert reach_grasp(env, ik, seeds, handle, handles, s) is not None, (level, q)
         drawer = env.data.body(f"{PART_PREFIX}drawer/{level}_drawer")
-        over_floor = drawer.xpos + s * np.array([0.0, 0.0, FLOOR + 0.08])
+        over_floor = drawer.xpos + s * np.array([0.0, 0.0, DRAWER_FLOOR + 0.08])
         assert reach_grasp(env, ik, seeds, over_floor, radial_candidates(over_floor, (50, 70, 90)), s), level
         env.data.qpos[joint.qposadr[0]] = 0.0
     far = env.data.body(PART_PREFIX + "drawer").xpos * 3.0  # the check can fail: three times as far
