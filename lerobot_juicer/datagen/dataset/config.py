@@ -88,6 +88,27 @@ class DatasetRef:
 
 
 @dataclass
+class RayConfig:
+    """`--ray.*`: run the episodes as tasks on a Ray cluster instead of `--num_workers` local processes."""
+
+    # `host:port` of the cluster's head (what `ray start --head` prints), or `auto` on one of its nodes;
+    # empty: no Ray, the episodes run in local worker processes.
+    address: str | None = None
+    # Resources one task holds: CPUs, and GPUs (juicer-harvest with --policy.device=cuda).
+    num_cpus: float = 1.0
+    num_gpus: float = 0.0
+    # Consecutive episodes per task (juicer-harvest uses its --batch_size).
+    episodes_per_task: int = 1
+    # Times a task whose worker process or node died is run again, elsewhere.
+    max_retries: int = 3
+
+    def __post_init__(self):
+        _positive("ray.episodes_per_task", self.episodes_per_task)
+        if self.num_cpus < 0 or self.num_gpus < 0 or self.max_retries < 0:
+            raise ValueError("--ray.num_cpus, --ray.num_gpus and --ray.max_retries must not be negative")
+
+
+@dataclass
 class GenerationConfig:
     """Flags every generator shares: `--dataset.*` and how the episodes are made."""
 
@@ -102,10 +123,16 @@ class GenerationConfig:
     max_attempts: int = 3
     # Keep unsuccessful episodes too (they carry `success=false` in the card's counts).
     keep_failures: bool = False
+    ray: RayConfig = field(default_factory=RayConfig)
 
     def __post_init__(self):
         _positive("num_workers", self.num_workers)
         _positive("max_attempts", self.max_attempts)
+        if self.ray.address and self.num_workers != 1:
+            raise ValueError(
+                "--num_workers is for local worker processes; with --ray.address the cluster's CPUs "
+                "run the episodes: drop --num_workers"
+            )
 
 
 @dataclass

@@ -21,6 +21,7 @@ RUN_ONLY_FIELDS = frozenset(
         "resume",
         "overwrite",
         "num_workers",
+        "ray",  # where the episodes run; their seeds, and so their data, are the same
         "dataset.push_to_hub",
         "dataset.private",
         "dataset.root",  # where the data goes; the work folder sits beside it anyway

@@ -10,32 +10,28 @@ from __future__ import annotations
 
 import json
 import logging
-import multiprocessing as mp
-import os
-import queue as queue_lib
 import shutil
-import threading
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
 
 from lerobot_juicer.datagen.dataset.card import write_card
-from lerobot_juicer.datagen.dataset.config import SEED_STRIDE, GenerationConfig, GenerationReport
+from lerobot_juicer.datagen.dataset.config import GenerationConfig, GenerationReport
 from lerobot_juicer.datagen.dataset.env_sidecar import write_env_config
 from lerobot_juicer.datagen.dataset.fingerprint import run_fingerprint
 from lerobot_juicer.datagen.dataset.hub import push_dataset
-from lerobot_juicer.datagen.dataset.parts import PartWriter, die_with_parent
+from lerobot_juicer.datagen.dataset.jobs import EpisodeJob, failed_indices
 from lerobot_juicer.datagen.dataset.writer import (
     DatasetSpec,
     WorkDir,
     merge,
     provenance_features,
 )
-from lerobot_juicer.datagen.recording.episode import EpisodeProducer, PlanningFailed
+from lerobot_juicer.datagen.recording.episode import EpisodeProducer
 
 logger = logging.getLogger(__name__)
 
@@ -45,104 +41,27 @@ logger = logging.getLogger(__name__)
 Finisher = Callable[[Path, list[dict]], dict[str, Any]]
 
 
-@dataclass(frozen=True)
-class _WorkerJob:
-    worker_id: int
-    indices: list[int]
-    env_kwargs: dict
-    producer: Any
-    spec: DatasetSpec
-    work_root: Path
-    base_seed: int
-    max_attempts: int
-    keep_failures: bool
+def _run_processes(gen: GenerationConfig, job: EpisodeJob, work: WorkDir, progress: _Progress) -> None:
+    from lerobot_juicer.datagen.dataset import process_backend
+
+    process_backend.run(gen, job, work, progress)
 
 
-def _run_worker(job: _WorkerJob, events) -> None:
-    """Generate the job's episodes; report each one through the `events` queue."""
-    from lerobot_juicer.envs.env import JuicerEnv
+def _run_ray(gen: GenerationConfig, job: EpisodeJob, work: WorkDir, progress: _Progress) -> None:
+    from lerobot_juicer.datagen.dataset import ray_backend
 
-    work = WorkDir(job.work_root)
-    writer = PartWriter(job.spec, work, events)  # first: its start-up overlaps the env's and episode 1's
-    env = None
-    try:
-        env = JuicerEnv(**job.env_kwargs)
-        _generate_episodes(job, env, work, writer, events)
-        writer.close()
-    finally:
-        writer.terminate()  # after an error: the part in flight is discarded, completed ones are kept
-        if env is not None:
-            env.close()
-    events.put(("worker_done", job.worker_id, {}))
+    ray_backend.run(gen, job, work, progress)
 
 
-def _worker_process(job: _WorkerJob, events, parent_pid: int) -> None:
-    die_with_parent(parent_pid)
-    _run_worker(job, events)
+# Who runs a job's episodes: `backend(gen, job, work, progress)` records every index of `job` as its
+# own part under `work` and feeds each outcome to `progress.consume`. Every backend runs the same
+# `generate_episodes` loop, so the seeds, the parts and the merge are the same whichever runs.
+BACKENDS: dict[str, Callable[..., None]] = {"processes": _run_processes, "ray": _run_ray}
 
 
-def _generate_episodes(job: _WorkerJob, env, work: WorkDir, writer: PartWriter, events) -> None:
-    for index in job.indices:
-        attempts, reasons = 0, []
-        for attempt in range(job.max_attempts):
-            seed = job.base_seed + index + attempt * SEED_STRIDE
-            attempts += 1
-            start = time.perf_counter()
-            try:
-                episode = job.producer(env, seed=seed, index=index)
-            except PlanningFailed as e:
-                reasons.append(f"planning failed: {e}")
-                continue
-            elapsed = time.perf_counter() - start
-            if not episode.success:
-                reasons.append(episode.metadata.get("failure_reason", "not successful"))
-            if episode.success or job.keep_failures:
-                meta = {
-                    "seed": seed,
-                    "success": episode.success,
-                    "attempts": attempts,
-                    "frames": len(episode),
-                    "seconds": elapsed,
-                    "source": str(episode.source),
-                    "worker": job.worker_id,
-                    "reasons": reasons,
-                    **{k: v for k, v in episode.metadata.items() if _jsonable(v)},
-                }
-                writer.submit(index, episode, meta)
-                break
-        else:
-            meta = {"attempts": attempts, "reasons": reasons, "worker": job.worker_id}
-            (work.path / "failed").mkdir(exist_ok=True)
-            (work.path / "failed" / f"ep-{index:06d}.json").write_text(json.dumps(meta))
-            events.put(("failed", index, meta))
-
-
-def _jsonable(value) -> bool:
-    try:
-        json.dumps(value)
-        return True
-    except TypeError:
-        return False
-
-
-def _consume_events(
-    events, n_workers: int, consume: Callable[[str, dict], None], procs: list, work: WorkDir
-) -> None:
-    """Feed every event to `consume` until each worker has said it is done."""
-    finished = 0
-    while finished < n_workers:
-        try:
-            kind, _, meta = events.get(timeout=5)
-        except queue_lib.Empty:
-            dead = [p for p in procs if not p.is_alive() and p.exitcode not in (0, None)]
-            if dead:
-                raise RuntimeError(
-                    f"worker process exited with code {dead[0].exitcode}; completed episodes "
-                    f"are kept under {work.path}, rerun with --resume=true"
-                ) from None
-            continue
-        finished += kind == "worker_done"
-        consume(kind, meta)
+def backend_name(gen: GenerationConfig) -> str:
+    """`ray` when `--ray.address` is given, else `processes` (`--num_workers` on this machine)."""
+    return "ray" if gen.ray.address else "processes"
 
 
 def generate(
@@ -168,31 +87,25 @@ def generate(
         work.prepare(resume=gen.resume, overwrite=gen.overwrite, fingerprint=fingerprint)
         spec = _dataset_spec(gen, env_kwargs, features, fps, robot_type, state_size)
         done = work.completed()
-        failed = (
-            {int(p.stem.split("-")[1]) for p in (work.path / "failed").glob("ep-*.json")}
-            if gen.resume
-            else set()
-        )
+        failed = failed_indices(work) if gen.resume else set()
         todo = [i for i in range(gen.dataset.num_episodes) if i not in done and i not in failed]
         if done:
             logger.info("resuming: %d completed episodes kept, %d to go", len(done), len(todo))
-        n_workers = max(1, min(gen.num_workers, len(todo))) if todo else 0
-        jobs = [
-            _WorkerJob(
-                w,
-                todo[w::n_workers],
-                env_kwargs,
-                producer,
-                spec,
-                work.root,
-                gen.seed,
-                gen.max_attempts,
-                gen.keep_failures,
-            )
-            for w in range(n_workers)
-        ]
+        job = EpisodeJob(
+            0,
+            todo,
+            env_kwargs,
+            producer,
+            spec,
+            work.root,
+            gen.seed,
+            gen.max_attempts,
+            gen.keep_failures,
+        )
         progress = _Progress(generator, len(todo), done, len(failed))
-        _run_jobs(jobs, work, progress)
+        if todo:
+            BACKENDS[backend_name(gen)](gen, job, work, progress)
+        progress.close()
         report = progress.report(work.root, episodes_written=len(work.completed()))
         if not report.episodes_written:
             logger.error(
@@ -320,33 +233,6 @@ class _Progress:
 
     def report(self, root: Path, episodes_written: int) -> GenerationReport:
         return replace(self.totals, root=root, episodes_written=episodes_written)
-
-
-def _run_jobs(jobs: list[_WorkerJob], work: WorkDir, progress: _Progress) -> None:
-    """Run the jobs: one here, in the user's process, or each in a worker process of its own."""
-    ctx = mp.get_context("spawn")  # renderers are made in each worker, never inherited through fork
-    events = ctx.Queue()  # from the workers (failures, done) and their writers (completed episodes)
-    if len(jobs) == 1:
-        # Recorded here (tracebacks, debuggers and teleop devices stay in the user's process); progress
-        # is consumed beside it as the writer process finalizes each part.
-        consumer = threading.Thread(
-            target=_consume_events, args=(events, 1, progress.consume, [], work), daemon=True
-        )
-        consumer.start()
-        _run_worker(jobs[0], events)
-        consumer.join()
-    elif len(jobs) > 1:
-        procs = [ctx.Process(target=_worker_process, args=(job, events, os.getpid())) for job in jobs]
-        for p in procs:
-            p.start()
-        try:
-            _consume_events(events, len(jobs), progress.consume, procs, work)
-        finally:
-            for p in procs:
-                if p.is_alive() and p.exitcode is None:
-                    p.join(timeout=1)
-                    p.terminate()
-    progress.close()
 
 
 def _install(

@@ -273,7 +273,14 @@ def write_part(spec: DatasetSpec, work: WorkDir, episode_index: int, episode: Ep
     dataset.finalize()
     (tmp / PART_META).write_text(json.dumps(meta, indent=1))
     final = work.part_dir(episode_index)
-    os.replace(tmp, final)  # atomic on one file system: the part exists whole or not at all
+    try:
+        os.replace(tmp, final)  # atomic on one file system: the part exists whole or not at all
+    except OSError:
+        if not (final / PART_META).exists():
+            raise
+        # Another run of the same (retried) task committed this episode first: the same seeds, so the
+        # same episode; the first part stays.
+        shutil.rmtree(tmp)
     return final
 
 
