@@ -78,8 +78,8 @@ def _run_teleop(cfg: DemosConfig) -> GenerationReport:
     from lerobot_juicer.datagen.teleop import make_teleop_expert
     from lerobot_juicer.datagen.teleop.live import TeleopSession
 
-    if cfg.num_workers != 1:
-        raise ValueError("teleoperation drives one env: use --num_workers=1")
+    if cfg.num_workers != 1 or cfg.ray.address:
+        raise ValueError("teleoperation drives one env here: use --num_workers=1 and no --ray.address")
     options = {"port": cfg.teleop.port} if cfg.teleop.port else {}
     expert = make_teleop_expert(cfg.teleop.type, start_on_input=cfg.teleop.start_on_input, **options)
     session = TeleopSession(

@@ -50,3 +50,36 @@ def record_holding_episodes(root, repo_id: str, episodes: int = 1, steps: int = 
     dataset = DatasetConfig(repo_id=repo_id, root=root, num_episodes=episodes)
     gen = GenerationConfig(dataset=dataset, keep_failures=True, max_attempts=1)
     return generate_for_env(gen, env_cfg, ExpertProducer(HoldPoseFactory(steps)), generator="test")
+
+
+@dataclass
+class NodeTaggedProducer:
+    """Wraps a producer: each episode's metadata names the Ray node that recorded it (`ray_node`, or
+    `local` outside Ray), and with `started_dir` a file `<index>-<node>` is written as each episode
+    starts, so a test can kill a node while it has an episode in flight. Then sleeps `pause_s`."""
+
+    inner: object
+    started_dir: str | None = None
+    pause_s: float = 0.0
+
+    def __call__(self, env, seed: int, index: int = 0):
+        from pathlib import Path
+
+        node = _ray_node()
+        if self.started_dir:
+            (Path(self.started_dir) / f"{index}-{node}").touch()
+        episode = self.inner(env, seed=seed, index=index)
+        episode.metadata["ray_node"] = node
+        time.sleep(self.pause_s)
+        return episode
+
+
+def _ray_node() -> str:
+    try:
+        import ray
+
+        if ray.is_initialized():
+            return ray.get_runtime_context().get_node_id()
+    except ImportError:
+        pass
+    return "local"

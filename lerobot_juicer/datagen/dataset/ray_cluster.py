@@ -67,9 +67,13 @@ def connect(address: str) -> bool:
 
 
 def required_modules(producer) -> list[str]:
-    """Top-level modules a worker imports for this run: ours, LeRobot, MuJoCo and the producer's own."""
-    own = type(producer).__module__.split(".")[0]
-    return list(dict.fromkeys([*DISTRIBUTIONS, own]))
+    """Top-level modules a worker imports for this run: ours, LeRobot, MuJoCo and the producer's own,
+    unless the producer is sent by value (defined in `__main__` or a module registered by value)."""
+    import ray
+
+    module = getattr(producer, "__module__", None) or type(producer).__module__
+    by_value = module == "__main__" or module in ray.cloudpickle.list_registry_pickle_by_value()
+    return list(dict.fromkeys([*DISTRIBUTIONS, *([] if by_value else [module.split(".")[0]])]))
 
 
 def check_nodes(modules: list[str], work_path: Path) -> int:

@@ -185,6 +185,8 @@ def run(cfg: HarvestConfig) -> GenerationReport:
     if cfg.batch_size <= 0:
         raise ValueError(f"--batch_size must be positive, got {cfg.batch_size}")
     cfg.batch_size = min(cfg.batch_size, cfg.dataset.num_episodes)
+    # On Ray, a task rolls out one vector env's batch: the seeds of its consecutive episodes, as here.
+    cfg.ray.episodes_per_task = cfg.batch_size
     load_policy(cfg.policy, cfg.env)  # fail before any work on a missing policy or mismatched features
     cfg.keep_failures = cfg.keep_failures or cfg.min_parts_assembled > 0
     # Frames wait beside the dataset's parts (the work folder's tmp/, emptied at every start).

@@ -1,0 +1,185 @@
+"""`--ray.address`: the generators' episodes as tasks on a real two-node Ray cluster on this machine (one
+CPU per node), the same dataset as without Ray for the same seed, a worker node killed mid-run with nothing
+lost or duplicated, and the bad inputs (no cluster there, a node without a package) as one-line errors."""
+
+import socket
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lerobot_juicer.datagen.dataset.config import DatasetConfig, GenerationConfig, RayConfig
+from lerobot_juicer.datagen.dataset.generate import generate
+from lerobot_juicer.datagen.demos import DemosConfig, ScriptedExpertFactory
+from lerobot_juicer.datagen.demos import run as run_demos
+from lerobot_juicer.datagen.recording.producers import ExpertProducer
+from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
+from lerobot_juicer.testing.doubles import NodeTaggedProducer
+
+ENV = JuicerAssemblyEnvConfig(task="peg_in_hole", robot="so100", obs_type="state")
+EPISODES = 4
+STEPS = 40  # short episodes of the real scripted expert, kept whether or not they succeed
+SEED = 11
+
+
+def _gen(root: Path, address: str | None, episodes: int = EPISODES) -> GenerationConfig:
+    return GenerationConfig(
+        dataset=DatasetConfig(repo_id="test/ray", root=root, num_episodes=episodes),
+        seed=SEED,
+        keep_failures=True,
+        max_attempts=1,
+        ray=RayConfig(address=address),
+    )
+
+
+def _producer(**kwargs) -> NodeTaggedProducer:
+    return NodeTaggedProducer(ExpertProducer(ScriptedExpertFactory("peg_in_hole"), max_steps=STEPS), **kwargs)
+
+
+def _generate(gen: GenerationConfig, producer):
+    return generate(
+        gen, ENV.sim_kwargs(), ENV.dataset_features(), ENV.fps, "so100_follower", producer, generator="test"
+    )
+
+
+def _episodes(root: Path) -> list[dict[str, np.ndarray]]:
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    table = LeRobotDataset("test/ray", root=root).hf_dataset.with_format("numpy")
+    index = np.asarray(table["episode_index"])
+    columns = {k: np.stack(list(table[k])) for k in ("action", "sim_state")}
+    return [{k: v[index == e] for k, v in columns.items()} for e in sorted(set(index.tolist()))]
+
+
+def _assert_same(expected, actual) -> None:
+    assert len(actual) == len(expected)
+    for i, (a, b) in enumerate(zip(expected, actual, strict=True)):
+        np.testing.assert_array_equal(b["action"], a["action"], err_msg=f"episode {i}")
+        np.testing.assert_array_equal(b["sim_state"], a["sim_state"], err_msg=f"episode {i}")
+
+
+def _closed_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_an_unreachable_address_is_one_line_naming_it_and_ray_start(tmp_path):
+    address = f"127.0.0.1:{_closed_port()}"
+    cfg = DemosConfig(env=ENV, ray=RayConfig(address=address))
+    cfg.dataset = DatasetConfig(repo_id="test/ray", root=tmp_path / "ds", num_episodes=1)
+    with pytest.raises(Exception, match="no Ray cluster answers") as caught:
+        run_demos(cfg)
+    message = str(caught.value)
+    assert "\n" not in message and f"--ray.address={address}" in message and "ray start --head" in message
+    assert not (tmp_path / "ds").exists() and not list((tmp_path / "ds.work").glob("parts/ep-*"))
+
+
+def test_ray_flags_are_checked():
+    with pytest.raises(ValueError, match="drop --num_workers"):
+        GenerationConfig(num_workers=2, ray=RayConfig(address="auto"))
+    with pytest.raises(ValueError, match="ray.episodes_per_task"):
+        RayConfig(episodes_per_task=0)
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A head node and a worker node on this machine, one CPU each; shut down after the module."""
+    from ray.cluster_utils import Cluster
+
+    c = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
+    c.add_node(num_cpus=1)
+    try:
+        yield c
+    finally:
+        c.shutdown()
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The same episodes without Ray (one local worker)."""
+    root = tmp_path_factory.mktemp("plain") / "ds"
+    _generate(_gen(root, None), _producer())
+    return _episodes(root)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1500)
+def test_a_two_node_cluster_writes_the_same_dataset_as_local_workers(cluster, reference, tmp_path):
+    started = tmp_path / "started"
+    started.mkdir()
+    root = tmp_path / "ds"
+    report = _generate(_gen(root, cluster.address), _producer(started_dir=str(started), pause_s=1.0))
+    assert report.episodes_written == EPISODES and report.attempts == EPISODES
+    _assert_same(reference, _episodes(root))
+    nodes = {m.name.split("-", 1)[1] for m in started.iterdir()}
+    assert len(nodes) == 2, f"the episodes ran on {nodes}, not on both nodes"
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_a_node_without_the_producers_package_is_named_before_any_episode(cluster, tmp_path, monkeypatch):
+    # A package installed on this machine only (on the driver's sys.path, not on the nodes').
+    (tmp_path / "pkg").mkdir()
+    (tmp_path / "pkg" / "juicer_driver_only.py").write_text(
+        textwrap.dedent("""
+            from dataclasses import dataclass
+
+            @dataclass
+            class DriverOnlyProducer:
+                def __call__(self, env, seed, index=0):
+                    raise AssertionError("no episode may run")
+        """)
+    )
+    monkeypatch.syspath_prepend(str(tmp_path / "pkg"))
+    from juicer_driver_only import DriverOnlyProducer
+
+    root = tmp_path / "ds"
+    with pytest.raises(Exception, match="cannot import juicer_driver_only") as caught:
+        _generate(_gen(root, cluster.address, episodes=2), DriverOnlyProducer())
+    assert "\n" not in str(caught.value) and "Ray node " in str(caught.value)
+    assert not list(root.with_name("ds.work").glob("parts/ep-*"))
+    sys.modules.pop("juicer_driver_only", None)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1500)
+def test_a_worker_node_killed_mid_episode_loses_and_duplicates_nothing(cluster, reference, tmp_path):
+    import ray
+
+    worker = next(iter(cluster.worker_nodes))
+    started = tmp_path / "started"
+    started.mkdir()
+    root = tmp_path / "ds"
+    killed = {}
+
+    def kill_the_worker_mid_episode():
+        """Once the worker node has started an episode whose part is not committed, kill the node."""
+        work = root.with_name("ds.work")
+        deadline = time.monotonic() + 1200
+        while time.monotonic() < deadline:
+            for marker in started.iterdir():
+                index, node = marker.name.split("-", 1)
+                if node == worker.node_id and not (work / "parts" / f"ep-{int(index):06d}").exists():
+                    killed["index"] = int(index)
+                    cluster.remove_node(worker, allow_graceful=False)
+                    return
+            time.sleep(0.05)
+
+    killer = threading.Thread(target=kill_the_worker_mid_episode, daemon=True)
+    killer.start()
+    report = _generate(_gen(root, cluster.address), _producer(started_dir=str(started), pause_s=2.0))
+    killer.join(timeout=5)
+    assert "index" in killed, "the worker node never started an episode"
+    # Complete and in episode order: every index once, each equal to the run without Ray.
+    assert report.episodes_written == EPISODES
+    _assert_same(reference, _episodes(root))
+    # The killed episode was started again after the kill, on the head node.
+    restarts = [m.name for m in started.iterdir() if m.name.startswith(f"{killed['index']}-")]
+    assert len(restarts) == 2, restarts
+    assert not ray.is_initialized()  # the generator disconnected the connection it made
+    cluster.add_node(num_cpus=1)  # for any later test of the module
