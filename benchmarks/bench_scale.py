@@ -1,0 +1,150 @@
+"""Scale-out on Ray: episodes/s with 1 and 2 Ray nodes of one CPU each on this machine, Ray's overhead per
+episode, and a projection from the measured per-episode cost of the hours to generate 500 successes per
+task on 256 cores.
+
+    PYTHONPATH=. python benchmarks/bench_scale.py --episodes 4 [--steps 0] [--task peg_in_hole]
+
+What is measured (scripted SO-100 expert, state-only, the real generator runner with `--ray.address`):
+- `inline`: the episodes recorded and written one after another in this process (`generate_episodes` with
+  the same writer a Ray task uses): the cost of an episode on one core, with no Ray;
+- `ray N`: a cluster of N nodes (one CPU each) started here, the same episodes through `generate`. The
+  driver connects first and warms every node up with one run, so the Ray workers' imports are not timed
+  (the first episode of a Ray worker pays them once, as every local worker does).
+Ray's overhead per episode = (ray-1 wall time − inline time) / episodes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+PROJECTION_SUCCESSES = 500
+PROJECTION_CORES = 256
+
+
+def _setup(task: str, steps: int):
+    from lerobot_juicer.datagen.demos import ScriptedExpertFactory
+    from lerobot_juicer.datagen.recording.producers import ExpertProducer
+    from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
+
+    env_cfg = JuicerAssemblyEnvConfig(task=task, robot="so100", obs_type="state")
+    producer = ExpertProducer(ScriptedExpertFactory(task), max_steps=steps or env_cfg.max_episode_steps)
+    return env_cfg, producer
+
+
+def _gen(root: Path, episodes: int, address: str | None, seed: int):
+    from lerobot_juicer.datagen.dataset.config import DatasetConfig, GenerationConfig, RayConfig
+
+    return GenerationConfig(
+        dataset=DatasetConfig(repo_id="bench/scale", root=root, num_episodes=episodes),
+        seed=seed,
+        keep_failures=True,
+        max_attempts=1,
+        ray=RayConfig(address=address),
+    )
+
+
+def _generate(env_cfg, producer, gen):
+    from lerobot_juicer.datagen.dataset.generate import generate
+
+    return generate(
+        gen,
+        env_cfg.sim_kwargs(),
+        env_cfg.dataset_features(),
+        env_cfg.fps,
+        "so100_follower",
+        producer,
+        generator="bench_scale",
+    )
+
+
+def inline(env_cfg, producer, episodes: int, seed: int, tmp: Path) -> tuple[float, int]:
+    """Seconds to record and write `episodes` episodes in this process; and how many succeeded."""
+    from lerobot_juicer.datagen.dataset.generate import _dataset_spec
+    from lerobot_juicer.datagen.dataset.jobs import EpisodeJob, EventList, InlineWriter, generate_episodes
+    from lerobot_juicer.datagen.dataset.writer import WorkDir
+    from lerobot_juicer.envs.env import JuicerEnv
+
+    gen = _gen(tmp / "inline", episodes, None, seed)
+    work = WorkDir(gen.dataset.local_root())
+    work.prepare(resume=False, overwrite=True)
+    spec = _dataset_spec(gen, env_cfg.sim_kwargs(), env_cfg.dataset_features(), env_cfg.fps, "x", None)
+    env = JuicerEnv(**env_cfg.sim_kwargs())
+    warm = EpisodeJob(0, [10_000], env_cfg.sim_kwargs(), producer, spec, work.root, seed, 1, True)
+    generate_episodes(warm, env, work, InlineWriter(spec, work, EventList()), EventList())
+    job = EpisodeJob(0, list(range(episodes)), env_cfg.sim_kwargs(), producer, spec, work.root, seed, 1, True)
+    events = EventList()
+    start = time.perf_counter()
+    generate_episodes(job, env, work, InlineWriter(spec, work, events), events)
+    seconds = time.perf_counter() - start
+    env.close()
+    return seconds, sum(bool(meta.get("success")) for _, _, meta in events)
+
+
+def on_ray(env_cfg, producer, nodes: int, episodes: int, seed: int, tmp: Path) -> tuple[float, int]:
+    """Wall seconds of `generate` for `episodes` episodes on a fresh cluster of `nodes` one-CPU nodes."""
+    import ray
+    from ray.cluster_utils import Cluster
+
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
+    for _ in range(nodes - 1):
+        cluster.add_node(num_cpus=1)
+    try:
+        ray.init(address=cluster.address, log_to_driver=False)  # kept across both runs: warm workers
+        _generate(env_cfg, producer, _gen(tmp / f"warm{nodes}", nodes, cluster.address, seed + 50_000))
+        start = time.perf_counter()
+        report = _generate(env_cfg, producer, _gen(tmp / f"ray{nodes}", episodes, cluster.address, seed))
+        seconds = time.perf_counter() - start
+    finally:
+        ray.shutdown()
+        cluster.shutdown()
+    return seconds, report.successes
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--task", default="peg_in_hole")
+    parser.add_argument("--episodes", type=int, default=4)
+    parser.add_argument("--steps", type=int, default=0, help="steps per episode (0: the task's limit)")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    env_cfg, producer = _setup(args.task, args.steps)
+    with tempfile.TemporaryDirectory(prefix="bench-scale-") as tmp:
+        tmp = Path(tmp)
+        t_inline, ok_inline = inline(env_cfg, producer, args.episodes, args.seed, tmp)
+        t1, ok1 = on_ray(env_cfg, producer, 1, args.episodes, args.seed, tmp)
+        t2, ok2 = on_ray(env_cfg, producer, 2, args.episodes, args.seed, tmp)
+    n = args.episodes
+    success = ok_inline / n
+    per_episode = t_inline / n
+    speedup = t1 / t2
+    efficiency = speedup / 2
+    results = {
+        "task": args.task,
+        "episodes": n,
+        "inline_s_per_episode": round(per_episode, 2),
+        "inline_success_rate": round(success, 3),
+        "ray1_episodes_per_s": round(n / t1, 4),
+        "ray2_episodes_per_s": round(n / t2, 4),
+        "speedup_2_nodes": round(speedup, 2),
+        "ray_overhead_s_per_episode": round((t1 - t_inline) / n, 2),
+        "ray2_successes_per_core_hour": round(ok2 / (2 * t2) * 3600, 1),
+        "successes_ray1_ray2": [ok1, ok2],
+    }
+    if success > 0:
+        core_s = PROJECTION_SUCCESSES / success * (t1 / n)  # one core's seconds, Ray overhead included
+        results[f"projected_hours_{PROJECTION_SUCCESSES}_successes_on_{PROJECTION_CORES}_cores"] = round(
+            core_s / (PROJECTION_CORES * efficiency) / 3600, 3
+        )
+        results["projection_assumes"] = (
+            f"measured success rate and ray-1 cost per episode; the 2-node efficiency {efficiency:.2f} held "
+            f"at {PROJECTION_CORES} cores; the merge (once per dataset) not included"
+        )
+    print(json.dumps(results, indent=1))
+
+
+if __name__ == "__main__":
+    main()
