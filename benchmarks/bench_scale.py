@@ -105,7 +105,9 @@ def on_ray(env_cfg, producer, nodes: int, episodes: int, seed: int, tmp: Path) -
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--task", default="peg_in_hole")
     parser.add_argument("--episodes", type=int, default=4)
     parser.add_argument("--steps", type=int, default=0, help="steps per episode (0: the task's limit)")
