@@ -10,7 +10,9 @@ What is measured (scripted SO-100 expert, state-only, the real generator runner 
 - `ray N`: a cluster of N nodes (one CPU each) started here, the same episodes through `generate`. The
   driver connects first and warms every node up with one run, so the Ray workers' imports are not timed
   (the first episode of a Ray worker pays them once, as every local worker does).
-Ray's overhead per episode = (ray-1 wall time − inline time) / episodes.
+Ray's overhead per episode = (ray-1 wall time − inline time) / episodes. The ray-1 wall time is the whole
+`generate` call, so this includes each run's fixed costs (the node check, each Ray worker making the run's env,
+the merge and the card), spread over `--episodes`: more episodes give a smaller figure.
 """
 
 from __future__ import annotations
