@@ -35,7 +35,8 @@ def test_accelerate_launch_trains_juicer_dp_in_two_cpu_processes(
     result = subprocess.run(command, capture_output=True, text=True, env=env, timeout=840)
     log = result.stdout + result.stderr
     assert result.returncode == 0, log[-6000:]
-    assert "Effective batch size: 4 x 2 = 8" in log
+    lines = [line for line in log.splitlines() if "Effective batch size" in line or "process" in line.lower()]
+    assert any("Effective batch size: 4 x 2 = 8" in line for line in lines), lines[-20:]
     checkpoint = tmp_path / "run" / "checkpoints" / "000002" / "pretrained_model"
     assert PreTrainedConfig.from_pretrained(checkpoint).type == "juicer_dp"
     assert (checkpoint / "model.safetensors").stat().st_size > 0

@@ -1,5 +1,5 @@
-"""One runner for every generator: seeding, retries, worker processes, progress, resumption, the
-merge into one LeRobotDataset, the dataset card and the Hub push.
+"""One runner for every generator: seeding, retries, its backends (local worker processes or Ray tasks),
+progress, resumption, the merge into one LeRobotDataset, the dataset card and the Hub push.
 
 A generator only supplies an `EpisodeProducer` — a picklable callable `(env, seed) -> Episode` — and
 its name; `juicer-demos`, `juicer-augment` and `juicer-harvest` differ in nothing else. A generator
