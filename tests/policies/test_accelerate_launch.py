@@ -24,7 +24,9 @@ def test_accelerate_launch_trains_juicer_dp_in_two_cpu_processes(
     command = [
         accelerate,
         "launch",
-        "--cpu",
+        # torchrun starts the processes; `--policy.device=cpu` makes LeRobot's Accelerator a gloo
+        # MULTI_CPU group (accelerate's own `--cpu` flag would run a single process).
+        "--multi_gpu",
         "--num_processes=2",
         "--num_machines=1",
         "--mixed_precision=no",
