@@ -40,6 +40,9 @@ logger = logging.getLogger(__name__)
 
 GENERATOR = "juicer-explore"
 EPISODES_FILE = Path("meta") / "juicer_explore.jsonl"
+# Every attempt's counts per task ({task: {"attempts": n, "kept": n, ...}}), kept or not: the success of
+# the policy that collected the data.
+ATTEMPTS_FILE = Path("meta") / "juicer_explore_attempts.json"
 TALLY_FOLDER = "explore_tally"  # in the run's work folder: one counts file per process
 ATTEMPT_COUNTS = ("attempts", "planning_failures", "task_solved", "inferred_held", "kept", "retries")
 
@@ -236,6 +239,7 @@ class ExploreFinisher:
             for index, meta in enumerate(metas):
                 out.write(json.dumps({"episode_index": index, **meta}, sort_keys=True) + "\n")
         tally = Tally.total(WorkDir(self.cfg.dataset.local_root()).path / TALLY_FOLDER)
+        (root / ATTEMPTS_FILE).write_text(json.dumps(tally, indent=1, sort_keys=True) + "\n")
         return self.card_rows(tally, n_labels)
 
     def card_rows(self, tally: dict[str, dict[str, int]], n_labels: int) -> dict[str, Any]:

@@ -1,7 +1,10 @@
-"""`juicer-pipeline`: the whole JUICER loop in one command, resumable stage by stage, with a report.
+"""`juicer-pipeline`: a recipe's whole loop in one command, resumable stage by stage, with a report.
 
     juicer-pipeline --env.task=peg_in_hole --preset=quick --output_dir=outputs/pipeline
+    juicer-pipeline --recipe=scalingup --env.task=drawer --preset=quick
 
+The recipes are in `recipes.py`'s registry; this module holds the stage machinery they share and the
+default recipe, JUICER's:
 demonstrations → automatic bottleneck annotation → augmentation → train `juicer_dp` (lerobot-train) →
 evaluate (lerobot-eval) → harvest successful rollouts → retrain on everything → evaluate → report.
 Each stage records its result in `<output_dir>/pipeline_state.json` when it completes; a rerun skips
@@ -17,11 +20,14 @@ import shutil
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from pathlib import Path
+from typing import Any
 
 from lerobot_juicer.datagen.dataset.fingerprint import canonical, describe, differing_fields
 from lerobot_juicer.errors import UserError
+from lerobot_juicer.explore.llm.config import LLMConfig
+from lerobot_juicer.pipeline.recipes import DEFAULT_RECIPE, Recipe, get_recipe
 from lerobot_juicer.processes import run_child
 
 logger = logging.getLogger(__name__)
@@ -68,53 +74,114 @@ PRESETS["quick_pixels"] = replace(
 class PipelineEnvConfig:
     """The simulated task and arm (`--env.task`, `--env.robot`); the preset sets observations and sizes."""
 
-    # Task (peg_in_hole, one_leg).
-    task: str = "peg_in_hole"
+    # juicer: an assembly task (peg_in_hole, one_leg); scalingup: a tabletop domain (balance, catapult,
+    # transport, mailbox, drawer), task or comma-separated list of one domain. None: the recipe's default.
+    task: str | None = None
     # Robot (so100, so101, koch, panda).
     robot: str = "so100"
 
     def __post_init__(self):
-        from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
+        from lerobot_juicer.envs.robot_catalog import get_robot
 
-        JuicerAssemblyEnvConfig(task=self.task, robot=self.robot)  # unknown names fail here, with the choices
+        get_robot(self.robot)  # an unknown name fails here, with the choices
+
+
+def check_assembly_task(task: str, robot: str) -> None:
+    """JUICER's tasks: the assembly world's; a tabletop name is pointed to the scalingup recipe."""
+    from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig, JuicerTabletopEnvConfig
+
+    try:
+        JuicerAssemblyEnvConfig(task=task, robot=robot)
+    except ValueError as error:
+        try:
+            JuicerTabletopEnvConfig(task=task, robot=robot)
+        except ValueError:
+            raise error from None
+        raise ValueError(
+            f"--env.task={task} is a tabletop task, which --recipe=juicer does not run: pass "
+            "--recipe=scalingup for it, or an assembly task (one_leg, peg_in_hole)"
+        ) from None
+
+
+# Size flags that must be positive (the others may be 0: that stage then makes nothing).
+POSITIVE_SIZES = ("demos", "train_steps", "eval_episodes", "explore_episodes")
+# Flags every recipe reads.
+SHARED_FLAGS = ("env", "preset", "seed")
 
 
 @dataclass
 class PipelineConfig:
+    # Which loop: juicer (demos, augmentation, collect-and-infer on the assembly world) or scalingup
+    # (juicer-explore's data distilled into one language-conditioned policy per tabletop domain).
+    recipe: str = DEFAULT_RECIPE
     env: PipelineEnvConfig = field(default_factory=PipelineEnvConfig)
-    # quick (CPU, minutes; quick_pixels: the same through the cameras) or paper (JUICER's sizes, GPU).
+    # quick (CPU, minutes; juicer's quick_pixels: the same through the cameras) or paper (the paper's
+    # sizes, GPU).
     preset: str = "quick"
-    output_dir: Path = Path("outputs/pipeline")
+    # None: outputs/pipeline (juicer) or outputs/scalingup/<task> (scalingup).
+    output_dir: Path | None = None
     seed: int = 0
-    # Overrides of the preset's sizes (None keeps the preset's).
+    # Overrides of the preset's sizes (None keeps the preset's); each recipe takes its own.
     demos: int | None = None
     augment: int | None = None
     train_steps: int | None = None
     retrain_steps: int | None = None
     eval_episodes: int | None = None
     harvest_episodes: int | None = None
+    # scalingup: successful episodes juicer-explore keeps per task.
+    explore_episodes: int | None = None
+    # scalingup: evaluation episodes' length in seconds (None: the preset's).
+    episode_seconds: float | None = None
+    # scalingup: who plans juicer-explore's episodes (`--llm.*` as juicer-explore's; default the oracle).
+    llm: LLMConfig = field(default_factory=LLMConfig)
+    # scalingup: juicer_dp's CLIP text encoder (a Hub id or a local folder); None keeps the preset's.
+    text_encoder: str | None = None
     # Start over instead of resuming from completed stages.
     restart: bool = False
 
     def __post_init__(self):
+        recipe = self.recipe_spec()  # an unknown recipe fails while parsing, with the choices
+        if self.env.task is None:
+            self.env.task = recipe.default_task
+        recipe.check_task(self.env.task, self.env.robot)
+        for spec in fields(self):
+            if spec.name in (*SHARED_FLAGS, *recipe.flags, "recipe", "output_dir", "restart"):
+                continue
+            default = spec.default if spec.default_factory is MISSING else spec.default_factory()
+            if getattr(self, spec.name) != default:
+                flag = f"--{spec.name}" + (".*" if spec.name == "llm" else "")
+                raise ValueError(
+                    f"{flag} does not apply to --recipe={self.recipe}; it takes "
+                    f"{', '.join('--' + f + ('.*' if f == 'llm' else '') for f in recipe.flags)}"
+                )
+        if self.output_dir is None:
+            self.output_dir = Path(recipe.default_output_dir.format(task=self.env.task.replace(",", "+")))
         self.sizes()  # an unknown preset or a bad size fails while parsing, with its message
 
-    def sizes(self) -> Preset:
-        if self.preset not in PRESETS:
-            raise ValueError(f"unknown preset {self.preset!r}; choose one of: {', '.join(PRESETS)}")
+    def recipe_spec(self) -> Recipe:
+        return get_recipe(self.recipe)
+
+    def sizes(self):
+        """The recipe's preset with this config's size flags applied."""
+        presets = self.recipe_spec().presets
+        if self.preset not in presets:
+            raise ValueError(
+                f"unknown preset {self.preset!r} for --recipe={self.recipe}; choose one of: {', '.join(presets)}"
+            )
+        preset = presets[self.preset]
         overrides = {
-            k: v for k, v in asdict(self).items() if k in Preset.__dataclass_fields__ and v is not None
+            k: v for k, v in asdict(self).items() if k in preset.__dataclass_fields__ and v is not None
         }
         for k, v in overrides.items():
-            if v < 0 or (v == 0 and k in ("demos", "train_steps", "eval_episodes")):
+            if isinstance(v, int) and (v < 0 or (v == 0 and k in POSITIVE_SIZES)):
                 raise ValueError(f"--{k} must be positive, got {v}")
-        return replace(PRESETS[self.preset], **overrides)
+        return replace(preset, **overrides)
 
 
 @dataclass
 class Context:
     cfg: PipelineConfig
-    sizes: Preset
+    sizes: Any  # the recipe's preset, with the config's size flags applied
     out: Path
     state: dict = field(default_factory=dict)
 
@@ -241,14 +308,19 @@ def _train(ctx: Context, name: str, dataset: str, steps: int, init_from: str | N
     starting from scratch (the CPU preset's retraining: far fewer steps to take in the new data)."""
     parts = ["demos", "augmented", "rollouts"] if name == "train_2" else ["demos", "augmented"]
     repo_id, root = _merge(ctx, dataset, parts)
+    if init_from is None:
+        policy = ["--policy.type=juicer_dp", *ctx.sizes.policy_args]
+    else:
+        policy = [f"--policy.path={ctx.state[init_from]['checkpoint']}"]
+    return lerobot_train(ctx, name, repo_id, root, steps, policy)
+
+
+def lerobot_train(ctx: Context, name: str, repo_id: str, root: Path, steps: int, policy: list[str]) -> dict:
+    """lerobot-train of `policy` (its `--policy.*` flags) on a local dataset, into `<out>/<name>`."""
     out = ctx.path(name)
     if out.exists():
         shutil.rmtree(out)  # an interrupted run: lerobot-train refuses an existing output dir
     s = ctx.sizes
-    if init_from is None:
-        policy = ["--policy.type=juicer_dp", *s.policy_args]
-    else:
-        policy = [f"--policy.path={ctx.state[init_from]['checkpoint']}"]
     args = [
         *policy,
         f"--policy.device={s.device}",
@@ -280,37 +352,52 @@ def _train(ctx: Context, name: str, dataset: str, steps: int, init_from: str | N
     }
 
 
-def _evaluate(ctx: Context, name: str, train_stage: str) -> dict:
+def env_flags(env_type: str, env, video_size: int | None = None) -> list[str]:
+    """The `--env.*` flags that give lerobot-eval the env `env` (a `JuicerEnvConfig`) describes, its
+    videos `video_size` pixels square (default the report's `VIDEO_SIZE`)."""
     from lerobot_juicer.pipeline.report import VIDEO_SIZE
 
-    policy = ctx.state[train_stage]["checkpoint"]
-    out = ctx.path(name)
-    if out.exists():
-        shutil.rmtree(out)
-    env = ctx.env_config()
-    n = ctx.sizes.eval_episodes
-    args = [
-        f"--policy.path={policy}",
-        f"--policy.device={ctx.sizes.device}",
-        "--env.type=juicer_assembly",
+    video_size = video_size or VIDEO_SIZE
+    return [
+        f"--env.type={env_type}",
         f"--env.task={env.task}",
         f"--env.robot={env.robot}",
         f"--env.obs_type={env.obs_type}",
         f"--env.observation_height={env.observation_height}",
         f"--env.observation_width={env.observation_width}",
         # The report's videos: the env renders them at this size, whatever the observations' size.
-        f"--env.visualization_height={VIDEO_SIZE}",
-        f"--env.visualization_width={VIDEO_SIZE}",
-        f"--eval.n_episodes={n}",
-        f"--eval.batch_size={min(n, 5)}",
+        f"--env.visualization_height={video_size}",
+        f"--env.visualization_width={video_size}",
+    ]
+
+
+def lerobot_eval(ctx: Context, name: str, policy: str, env: list[str], episodes: int, batch: int) -> dict:
+    """lerobot-eval of the checkpoint `policy` on the env the `env` flags describe, `episodes` per task,
+    into `<out>/<name>`; returns its `eval_info.json`."""
+    out = ctx.path(name)
+    if out.exists():
+        shutil.rmtree(out)
+    args = [
+        f"--policy.path={policy}",
+        f"--policy.device={ctx.sizes.device}",
+        *env,
+        f"--eval.n_episodes={episodes}",
+        f"--eval.batch_size={batch}",
         "--eval.use_async_envs=false",
         f"--output_dir={out}",
         f"--seed={ctx.cfg.seed + 10_000}",
     ]
+    ctx.path("logs").mkdir(exist_ok=True)
     _lerobot("lerobot-eval", args, ctx.path("logs", f"{name}.log"))
-    overall = json.loads((out / "eval_info.json").read_text())["overall"]
-    videos = sorted(str(p) for p in out.rglob("*.mp4"))[:3]
-    return {"success": overall["pc_success"] / 100.0, "episodes": n, "videos": videos}
+    return json.loads((out / "eval_info.json").read_text())
+
+
+def _evaluate(ctx: Context, name: str, train_stage: str) -> dict:
+    n = ctx.sizes.eval_episodes
+    policy = ctx.state[train_stage]["checkpoint"]
+    info = lerobot_eval(ctx, name, policy, env_flags("juicer_assembly", ctx.env_config()), n, min(n, 5))
+    videos = sorted(str(p) for p in ctx.path(name).rglob("*.mp4"))[:3]
+    return {"success": info["overall"]["pc_success"] / 100.0, "episodes": n, "videos": videos}
 
 
 def stage_harvest(ctx: Context) -> dict:
@@ -360,18 +447,45 @@ STAGES: list[tuple[str, Callable[[Context], dict]]] = [
 ]
 
 
+def _summary(state: dict) -> str:
+    return (
+        f"success: {100 * state['eval_1']['success']:.0f}% after round 1, "
+        f"{100 * state['eval_2']['success']:.0f}% after collect-and-infer; report at {state['report']['report']}"
+    )
+
+
+JUICER = Recipe(
+    name="juicer",
+    description="JUICER: demos, augmentation, train, evaluate, collect-and-infer, retrain (assembly world)",
+    stages=STAGES,
+    presets=PRESETS,
+    default_task="peg_in_hole",
+    check_task=check_assembly_task,
+    flags=("demos", "augment", "train_steps", "retrain_steps", "eval_episodes", "harvest_episodes"),
+    default_output_dir="outputs/pipeline",
+    summary=_summary,
+)
+
+
 class ConfigChangedError(UserError):
     """A rerun asked to resume a pipeline folder started with another config."""
 
 
 def config_record(cfg: PipelineConfig) -> dict:
-    """What a pipeline's results depend on: every flag but where it runs and whether it restarts, and
-    the stage sizes they resolve to. A rerun resumes only when this is equal."""
-    record = canonical({k: v for k, v in asdict(cfg).items() if k not in ("output_dir", "restart")})
+    """What a pipeline's results depend on: the flags its recipe reads (an API key left out), not where
+    it runs or whether it restarts, and the stage sizes they resolve to. A rerun resumes only when this
+    is equal. The default recipe's record does not name it, as before there were recipes."""
+    recipe = cfg.recipe_spec()
+    kept = (*SHARED_FLAGS, *recipe.flags) + (() if recipe.name == DEFAULT_RECIPE else ("recipe",))
+    values = asdict(cfg)
+    if "llm" in values:
+        values["llm"]["api_key"] = "<redacted>" if values["llm"]["api_key"] else None
+    record = canonical({k: v for k, v in values.items() if k in kept})
     return {**record, "sizes": canonical(cfg.sizes())}
 
 
 def run(cfg: PipelineConfig) -> dict:
+    recipe = cfg.recipe_spec()
     sizes = cfg.sizes()
     out = Path(cfg.output_dir)
     if cfg.restart and out.exists():
@@ -389,7 +503,7 @@ def run(cfg: PipelineConfig) -> dict:
                 f"{describe(differences)}); pass --restart=true to start over, or use another --output_dir"
             )
     ctx.state["_config"] = config
-    for name, stage in STAGES:
+    for name, stage in recipe.stages:
         if name in ctx.state:
             logger.info("[%s] done earlier, skipped", name)
             continue

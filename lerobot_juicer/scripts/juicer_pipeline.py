@@ -1,6 +1,7 @@
-"""`juicer-pipeline`: the whole JUICER loop in one command, resumable stage by stage, with a report.
+"""`juicer-pipeline`: a recipe's whole loop in one command, resumable stage by stage, with a report.
 
 juicer-pipeline --env.task=peg_in_hole --env.robot=so100 --preset=quick --output_dir=outputs/pipeline
+juicer-pipeline --recipe=scalingup --env.task=drawer --preset=quick
 """
 
 import logging
@@ -18,12 +19,7 @@ RENAMES = {"task": "env.task", "robot": "env.robot"}
 @parser.wrap()
 def pipeline(cfg: PipelineConfig) -> dict:
     state = run(cfg)
-    logger.info(
-        "success: %.0f%% after round 1, %.0f%% after collect-and-infer; report at %s",
-        100 * state["eval_1"]["success"],
-        100 * state["eval_2"]["success"],
-        state["report"]["report"],
-    )
+    logger.info("%s", cfg.recipe_spec().summary(state))
     return state
 
 

@@ -1,0 +1,50 @@
+"""The registry of `juicer-pipeline`'s recipes (`--recipe`): which stages run, at which sizes, on which tasks.
+
+A recipe is a list of stages run by the one stage machinery of `loop.py` (state file, resume only on an
+identical config, LeRobot children that die with the pipeline), its presets, the `--env.task` names it
+takes and the `PipelineConfig` flags it reads. Recipes are imported only when named, so parsing a
+command loads neither's dependencies.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+# name -> "module:attribute" of its `Recipe`, in the order `--recipe`'s choices are listed.
+RECIPES: dict[str, str] = {
+    "juicer": "lerobot_juicer.pipeline.loop:JUICER",
+    "scalingup": "lerobot_juicer.pipeline.scalingup:SCALINGUP",
+}
+DEFAULT_RECIPE = "juicer"
+
+
+@dataclass(frozen=True)
+class Recipe:
+    name: str
+    # One line for `--help`-like listings and error messages.
+    description: str
+    # (stage name, stage function of a `Context` returning the stage's result record), in order.
+    stages: list[tuple[str, Callable[[Any], dict]]]
+    # preset name -> the recipe's sizes dataclass (frozen); `PipelineConfig`'s size flags override its fields.
+    presets: dict[str, Any]
+    # The `--env.task` used when none is given.
+    default_task: str
+    # Raises ValueError naming the valid choices for a task this recipe cannot run.
+    check_task: Callable[[str, str], None]
+    # `PipelineConfig` fields this recipe reads besides the shared ones (env, preset, seed); a size flag
+    # or option outside them is refused, and only these enter the resume fingerprint.
+    flags: tuple[str, ...]
+    # `output_dir` when none is given.
+    default_output_dir: str
+    # The command's last log line from the finished state.
+    summary: Callable[[dict], str]
+
+
+def get_recipe(name: str) -> Recipe:
+    if name not in RECIPES:
+        raise ValueError(f"unknown recipe {name!r}; choose one of: {', '.join(RECIPES)}")
+    module, attribute = RECIPES[name].split(":")
+    return getattr(importlib.import_module(module), attribute)

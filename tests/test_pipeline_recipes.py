@@ -1,0 +1,92 @@
+"""`juicer-pipeline --recipe`: the registry, which tasks and flags each recipe takes, and its resume record."""
+
+import sys
+
+import pytest
+
+from lerobot_juicer.pipeline.loop import PipelineConfig, PipelineEnvConfig, config_record
+from lerobot_juicer.pipeline.recipes import RECIPES, get_recipe
+from lerobot_juicer.pipeline.scalingup import unseen_instructions_warning
+from lerobot_juicer.scripts.juicer_pipeline import main
+
+
+def _one_line_exit(monkeypatch, *args: str) -> str:
+    monkeypatch.setattr(sys, "argv", ["juicer-pipeline", *args])
+    with pytest.raises(SystemExit) as error:
+        main()
+    message = str(error.value)
+    assert "\n" not in message and message.startswith("juicer-pipeline: ")
+    return message
+
+
+def test_an_unknown_recipe_is_one_line_listing_the_choices(monkeypatch):
+    message = _one_line_exit(monkeypatch, "--recipe=dagger")
+    assert message == "juicer-pipeline: unknown recipe 'dagger'; choose one of: juicer, scalingup"
+    assert list(RECIPES) == ["juicer", "scalingup"]
+    assert [name for name, _ in get_recipe("scalingup").stages] == ["explore", "train", "eval", "report"]
+
+
+def test_each_recipe_points_the_others_tasks_to_it(monkeypatch):
+    message = _one_line_exit(monkeypatch, "--env.task=drawer")
+    assert "--env.task=drawer is a tabletop task" in message and "--recipe=scalingup" in message
+    message = _one_line_exit(monkeypatch, "--recipe=scalingup", "--env.task=peg_in_hole")
+    assert "--env.task=peg_in_hole is an assembly task" in message and "--recipe=juicer" in message
+    with pytest.raises(ValueError, match="choose from: balance, catapult, drawer, mailbox, transport"):
+        PipelineConfig(recipe="scalingup", env=PipelineEnvConfig(task="drawers"))  # a typo: the domains
+    with pytest.raises(ValueError, match="one_leg"):
+        PipelineConfig(env=PipelineEnvConfig(task="peg"))
+    with pytest.raises(ValueError, match="spans the domains balance, transport"):
+        PipelineConfig(recipe="scalingup", env=PipelineEnvConfig(task="balance,transport"))
+
+
+def test_each_recipe_has_its_default_task_output_and_sizes():
+    juicer = PipelineConfig()
+    assert (juicer.env.task, str(juicer.output_dir)) == ("peg_in_hole", "outputs/pipeline")
+    scalingup = PipelineConfig(recipe="scalingup", explore_episodes=3)
+    assert (scalingup.env.task, str(scalingup.output_dir)) == ("drawer", "outputs/scalingup/drawer")
+    sizes = scalingup.sizes()
+    assert (sizes.explore_episodes, sizes.obs_type) == (3, "state")
+    paper = PipelineConfig(recipe="scalingup", preset="paper", text_encoder="/models/clip").sizes()
+    assert (paper.obs_type, paper.image_height, paper.image_width) == ("pixels_agent_pos", 160, 240)
+    assert "--policy.cameras=[front,wrist]" in paper.policy_args and paper.text_encoder == "/models/clip"
+    with pytest.raises(ValueError, match="--explore_episodes must be positive"):
+        PipelineConfig(recipe="scalingup", explore_episodes=0)
+    with pytest.raises(
+        ValueError, match=r"unknown preset 'quick_pixels' for --recipe=scalingup; .*quick, paper"
+    ):
+        PipelineConfig(recipe="scalingup", preset="quick_pixels")
+
+
+def test_a_flag_of_the_other_recipe_is_refused_naming_this_ones(monkeypatch):
+    message = _one_line_exit(monkeypatch, "--recipe=scalingup", "--demos=4")
+    assert "--demos does not apply to --recipe=scalingup; it takes --explore_episodes" in message
+    message = _one_line_exit(monkeypatch, "--llm.backend=openai", "--llm.model_id=m")
+    assert "--llm.* does not apply to --recipe=juicer" in message
+
+
+def test_resume_records_hold_the_recipes_flags_and_no_api_key():
+    juicer = config_record(PipelineConfig())
+    # The default recipe's record is what it was before recipes: older folders still resume.
+    assert set(juicer) == {
+        "env", "preset", "seed", "demos", "augment", "train_steps", "retrain_steps", "eval_episodes",
+        "harvest_episodes", "sizes",
+    }  # fmt: skip
+    cfg = PipelineConfig(recipe="scalingup", env=PipelineEnvConfig(task="transport"))
+    cfg.llm.api_key = "sk-secret"
+    record = config_record(cfg)
+    assert record["recipe"] == "scalingup" and record["llm"]["api_key"] == "<redacted>"
+    assert "sk-secret" not in str(record) and cfg.llm.api_key == "sk-secret"
+    assert "demos" not in record and record["env"]["task"] == "transport"
+
+
+def test_evaluation_tasks_the_policy_never_saw_are_named():
+    seen = ["move the horse toy into the top drawer"]
+    env = {
+        "drawer_horse_toy_top": "move the horse toy into the top drawer",
+        "drawer_horse_toy_bottom": "move the horse toy into the bottom drawer",
+    }
+    warning = unseen_instructions_warning(seen, env)
+    assert "1 of the 2 evaluated tasks" in warning
+    assert "drawer_horse_toy_bottom ('move the horse toy into the bottom drawer')" in warning
+    assert "drawer_horse_toy_top" not in warning
+    assert unseen_instructions_warning(list(env.values()), env) is None
