@@ -20,6 +20,7 @@ def test_scalingup_recipe_runs_end_to_end_and_reports_real_counts(tmp_path):
         explore_episodes=1,
         train_steps=20,
         eval_episodes=2,
+        episode_seconds=5.0,  # 150 steps: what the report shows is the count, whatever the policy does
     )
     state = run(cfg)
     assert [k for k in state if not k.startswith("_")] == ["explore", "train", "eval", "report"]
