@@ -6,7 +6,8 @@ import pytest
 
 from lerobot_juicer.pipeline.loop import PipelineConfig, PipelineEnvConfig, config_record
 from lerobot_juicer.pipeline.recipes import RECIPES, get_recipe
-from lerobot_juicer.pipeline.scalingup import unseen_instructions_warning
+from lerobot_juicer.pipeline.scalingup import check_text_encoder, unseen_instructions_warning
+from lerobot_juicer.policies.juicer_dp.language_juicer_dp import TextEncoderUnavailableError
 from lerobot_juicer.scripts.juicer_pipeline import main
 
 
@@ -90,3 +91,10 @@ def test_evaluation_tasks_the_policy_never_saw_are_named():
     assert "drawer_horse_toy_bottom ('move the horse toy into the bottom drawer')" in warning
     assert "drawer_horse_toy_top" not in warning
     assert unseen_instructions_warning(list(env.values()), env) is None
+
+
+def test_a_text_encoder_that_cannot_load_is_named_before_exploring(tmp_path):
+    missing = tmp_path / "no_clip"
+    with pytest.raises(TextEncoderUnavailableError, match="does not exist") as error:
+        check_text_encoder(str(missing))
+    assert "\n" not in str(error.value) and "--text_encoder=<local dir>" in str(error.value)

@@ -119,6 +119,23 @@ def unseen_instructions_warning(known: list[str], env_instructions: dict[str, st
     )
 
 
+def check_text_encoder(name_or_path: str) -> None:
+    """Fails, with juicer_dp's one-line message, when the text encoder's tokenizer cannot be loaded: before
+    the exploration's minutes rather than at training."""
+    from transformers import AutoTokenizer
+
+    from lerobot_juicer.policies.juicer_dp.language_juicer_dp import (
+        TextEncoderUnavailableError,
+        text_encoder_error,
+    )
+
+    try:
+        AutoTokenizer.from_pretrained(name_or_path)
+    except (OSError, ValueError) as error:
+        message = text_encoder_error(name_or_path, error).replace("--policy.text_encoder", "--text_encoder")
+        raise TextEncoderUnavailableError(message) from None
+
+
 def _training_copy(source: Path, root: Path, repo_id: str) -> None:
     """The explored dataset without the columns juicer_dp does not read: the provenance ones (see
     `loop._merge`) and the sub-task labels (it conditions on each frame's `task`). Reading the label
@@ -145,6 +162,8 @@ def stage_explore(ctx: Context) -> dict:
     s, root = ctx.sizes, ctx.path("datasets", "explore")
     env = tabletop_env(ctx)
     tasks = env.task_names()
+    if len(tasks) > 1:  # a multi-task policy needs its text encoder
+        check_text_encoder(s.text_encoder)
     report = explore(
         ExploreCommandConfig(
             env=env,
