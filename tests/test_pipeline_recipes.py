@@ -53,7 +53,7 @@ def test_each_recipe_has_its_default_task_output_and_sizes():
     with pytest.raises(ValueError, match="--explore_episodes must be positive"):
         PipelineConfig(recipe="scalingup", explore_episodes=0)
     with pytest.raises(
-        ValueError, match=r"unknown preset 'quick_pixels' for --recipe=scalingup; .*quick, paper"
+        ValueError, match=r"unknown preset 'quick_pixels'; choose one of: quick, paper \(--recipe=sc"
     ):
         PipelineConfig(recipe="scalingup", preset="quick_pixels")
 

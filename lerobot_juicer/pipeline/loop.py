@@ -166,7 +166,7 @@ class PipelineConfig:
         presets = self.recipe_spec().presets
         if self.preset not in presets:
             raise ValueError(
-                f"unknown preset {self.preset!r} for --recipe={self.recipe}; choose one of: {', '.join(presets)}"
+                f"unknown preset {self.preset!r}; choose one of: {', '.join(presets)} (--recipe={self.recipe})"
             )
         preset = presets[self.preset]
         overrides = {
