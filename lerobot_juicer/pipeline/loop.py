@@ -27,7 +27,7 @@ from typing import Any
 from lerobot_juicer.datagen.dataset.fingerprint import canonical, describe, differing_fields
 from lerobot_juicer.errors import UserError
 from lerobot_juicer.explore.llm.config import LLMConfig
-from lerobot_juicer.pipeline.recipes import DEFAULT_RECIPE, Recipe, get_recipe
+from lerobot_juicer.pipeline.recipes import DEFAULT_RECIPE, Recipe, env_of_world, get_recipe
 from lerobot_juicer.processes import run_child
 
 logger = logging.getLogger(__name__)
@@ -90,17 +90,11 @@ def check_assembly_task(task: str, robot: str) -> None:
     """JUICER's tasks: the assembly world's; a tabletop name is pointed to the scalingup recipe."""
     from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig, JuicerTabletopEnvConfig
 
-    try:
-        JuicerAssemblyEnvConfig(task=task, robot=robot)
-    except ValueError as error:
-        try:
-            JuicerTabletopEnvConfig(task=task, robot=robot)
-        except ValueError:
-            raise error from None
-        raise ValueError(
-            f"--env.task={task} is a tabletop task, which --recipe=juicer does not run: pass "
-            "--recipe=scalingup for it, or an assembly task (one_leg, peg_in_hole)"
-        ) from None
+    hint = (
+        "a tabletop task, which --recipe=juicer does not run: pass --recipe=scalingup for it, "
+        "or an assembly task (one_leg, peg_in_hole)"
+    )
+    env_of_world(task, robot, JuicerAssemblyEnvConfig, JuicerTabletopEnvConfig, hint)
 
 
 # Size flags that must be positive (the others may be 0: that stage then makes nothing).

@@ -48,3 +48,17 @@ def get_recipe(name: str) -> Recipe:
         raise ValueError(f"unknown recipe {name!r}; choose one of: {', '.join(RECIPES)}")
     module, attribute = RECIPES[name].split(":")
     return getattr(importlib.import_module(module), attribute)
+
+
+def env_of_world(task: str, robot: str, own: type, other: type, other_hint: str):
+    """`own(task=..., robot=...)`: the env config of `task` in this recipe's world. A task of the other
+    world (`other` accepts it) raises one line, `--env.task=<task> is <other_hint>`; any other bad name
+    raises `own`'s error, which lists the choices."""
+    try:
+        return own(task=task, robot=robot)
+    except ValueError as error:
+        try:
+            other(task=task, robot=robot)
+        except ValueError:
+            raise error from None
+        raise ValueError(f"--env.task={task} is {other_hint}") from None

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lerobot_juicer.pipeline.loop import PROVENANCE, Context, env_flags, lerobot_eval, lerobot_train
-from lerobot_juicer.pipeline.recipes import Recipe
+from lerobot_juicer.pipeline.recipes import Recipe, env_of_world
 
 logger = logging.getLogger(__name__)
 
@@ -65,17 +65,11 @@ def check_tabletop_task(task: str, robot: str) -> None:
     from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig, JuicerTabletopEnvConfig
     from lerobot_juicer.envs.tasks import get_task_class
 
-    try:
-        tasks = JuicerTabletopEnvConfig(task=task, robot=robot).task_names()
-    except ValueError as error:
-        try:
-            JuicerAssemblyEnvConfig(task=task, robot=robot)
-        except ValueError:
-            raise error from None
-        raise ValueError(
-            f"--env.task={task} is an assembly task, which --recipe=scalingup does not run: pass "
-            "--recipe=juicer for it, or a tabletop domain (balance, catapult, transport, mailbox, drawer)"
-        ) from None
+    hint = (
+        "an assembly task, which --recipe=scalingup does not run: pass --recipe=juicer for it, "
+        "or a tabletop domain (balance, catapult, transport, mailbox, drawer)"
+    )
+    tasks = env_of_world(task, robot, JuicerTabletopEnvConfig, JuicerAssemblyEnvConfig, hint).task_names()
     domains = sorted({get_task_class(t).domain for t in tasks})
     if len(domains) > 1:
         raise ValueError(
