@@ -149,8 +149,11 @@ def _lerobot_extra_requirements(extras: set[str]) -> set[str]:
 
 def test_every_third_party_import_is_declared():
     """Declared in pyproject.toml's dependencies, or brought by a LeRobot extra that the requirement names."""
-    dependencies = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
-    declared = {_normalise(_requirement_name(r)) for r in dependencies}
+    project = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())["project"]
+    dependencies = project["dependencies"]
+    # Our own optional extras (not the test tools) count: their imports are lazy and say which extra to install.
+    optional = [r for name, reqs in project["optional-dependencies"].items() if name != "test" for r in reqs]
+    declared = {_normalise(_requirement_name(r)) for r in [*dependencies, *optional]}
     [lerobot] = [r for r in dependencies if _requirement_name(r) == "lerobot"]
     extras = {e.strip() for e in re.search(r"\[([^\]]+)\]", lerobot).group(1).split(",")}
     provided = declared | _lerobot_extra_requirements(extras)
