@@ -218,9 +218,10 @@ def test_keys_held_on_the_page_drive_the_arm(browser):
         page = LivePage(browser, session.urls[0])
         assert "Keys typed on this page drive the arm" in browser.find_element("id", "keys-note").text
         thread, result = record_in_thread(session)
-        page.until_seq(2)
+        page.until_seq(1)  # the reset's picture: nothing is stepped or recorded before the first key
         start = page.pixels()
         page.press("w", 1.0)  # forward for a second: ~30 steps of 4 mm
+        page.until_seq(page.seq() + 1)  # a picture rendered after the motion (renders are rationed)
         moved = page.pixels()
         page.press(Keys.ENTER, 0.2)  # done
         thread.join(timeout=60)
