@@ -21,6 +21,7 @@ from lerobot_juicer.datagen.teleop import (
     TELEOP_DEVICES,
     BrowserKeys,
     ScriptedKeys,
+    TeleopClosedError,
     TeleopUnavailableError,
     make_teleop_expert,
 )
@@ -184,7 +185,7 @@ def record_in_thread(session, obs_type="state"):
         finally:
             env.close()
 
-    thread = threading.Thread(target=run)
+    thread = threading.Thread(target=run, daemon=True)  # a failed test must not keep pytest from exiting
     thread.start()
     return thread, result
 
@@ -264,6 +265,17 @@ def test_a_tap_between_two_steps_is_not_lost():
     keys.update(["space"])
     assert keys.poll().gripper == "toggle"
     assert keys.poll().gripper == "stay"  # still held: one press
+
+
+def test_an_episode_waiting_for_the_first_key_ends_when_the_session_closes():
+    session = TeleopSession(make_teleop_expert("browser"), view="web", port=0)
+    thread, result = record_in_thread(session)
+    time.sleep(1.0)  # the episode is reset and waits for the page's first key
+    assert thread.is_alive()
+    session.close()
+    thread.join(timeout=10)
+    assert not thread.is_alive()
+    assert isinstance(result.get("error"), TeleopClosedError)
 
 
 # --- views and their flags ----------------------------------------------------------------------------

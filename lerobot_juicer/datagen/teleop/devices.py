@@ -117,6 +117,10 @@ class BrowserKeys(KeyDevice):
         self._lock = threading.Lock()
         self._down: frozenset[str] = frozenset()  # held on the page now
         self._tapped: set[str] = set()  # went down since the last step
+        self._closed = False  # the session ended: an episode still waiting for keys must end too
+
+    def connect(self) -> None:
+        self._closed = False
 
     def update(self, held: Iterable[str]) -> None:
         keys = frozenset(held)
@@ -126,10 +130,12 @@ class BrowserKeys(KeyDevice):
 
     def disconnect(self) -> None:
         with self._lock:
-            self._down, self._tapped = frozenset(), set()
+            self._down, self._tapped, self._closed = frozenset(), set(), True
 
     def _held(self) -> frozenset[str]:
         with self._lock:
+            if self._closed:
+                raise TeleopClosedError("the live page's teleop session was closed")
             keys, self._tapped = self._down | self._tapped, set()
         return keys
 
