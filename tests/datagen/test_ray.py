@@ -68,7 +68,7 @@ def _closed_port() -> int:
         return s.getsockname()[1]
 
 
-def test_an_unreachable_address_is_one_line_naming_it_and_ray_start(tmp_path):
+def test_an_unreachable_address_is_one_line_naming_it_and_ray_start(tmp_path, capfd):
     address = f"127.0.0.1:{_closed_port()}"
     cfg = DemosConfig(env=ENV, ray=RayConfig(address=address))
     cfg.dataset = DatasetConfig(repo_id="test/ray", root=tmp_path / "ds", num_episodes=1)
@@ -76,7 +76,8 @@ def test_an_unreachable_address_is_one_line_naming_it_and_ray_start(tmp_path):
         run_demos(cfg)
     message = str(caught.value)
     assert "\n" not in message and f"--ray.address={address}" in message and "ray start --head" in message
-    assert not (tmp_path / "ds").exists() and not list((tmp_path / "ds.work").glob("parts/ep-*"))
+    assert not (tmp_path / "ds").exists() and not (tmp_path / "ds.work").exists()
+    assert "ep/s" not in capfd.readouterr().err  # no progress bar was started before the error
 
 
 def test_ray_flags_are_checked():

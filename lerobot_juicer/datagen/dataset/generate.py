@@ -13,7 +13,7 @@ import logging
 import shutil
 import time
 from collections.abc import Callable
-from dataclasses import asdict, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -53,10 +53,24 @@ def _run_ray(gen: GenerationConfig, job: EpisodeJob, work: WorkDir, progress: _P
     ray_backend.run(gen, job, work, progress)
 
 
-# Who runs a job's episodes: `backend(gen, job, work, progress)` records every index of `job` as its
-# own part under `work` and feeds each outcome to `progress.consume`. Every backend runs the same
-# `generate_episodes` loop, so the seeds, the parts and the merge are the same whichever runs.
-BACKENDS: dict[str, Callable[..., None]] = {"processes": _run_processes, "ray": _run_ray}
+def _check_ray(gen: GenerationConfig) -> None:
+    from lerobot_juicer.datagen.dataset.ray_cluster import check_reachable
+
+    check_reachable(gen.ray.address)
+
+
+@dataclass(frozen=True)
+class Backend:
+    """Who runs a job's episodes. `run(gen, job, work, progress)` records every index of `job` as its
+    own part under `work` and feeds each outcome to `progress.consume`; `check(gen)` fails in one line,
+    before the work folder or the progress bar exist, when the backend cannot start. Every backend runs
+    the same `generate_episodes` loop, so the seeds, the parts and the merge are the same whichever runs."""
+
+    run: Callable[[GenerationConfig, EpisodeJob, WorkDir, _Progress], None]
+    check: Callable[[GenerationConfig], None] = lambda gen: None
+
+
+BACKENDS: dict[str, Backend] = {"processes": Backend(_run_processes), "ray": Backend(_run_ray, _check_ray)}
 
 
 def backend_name(gen: GenerationConfig) -> str:
@@ -81,6 +95,8 @@ def generate(
     One run per root at a time (the work folder's lock). An existing dataset there is replaced only
     once the new one is complete; `--resume` continues only a work folder with this run's fingerprint.
     """
+    backend = BACKENDS[backend_name(gen)]
+    backend.check(gen)
     work = WorkDir(gen.dataset.local_root())
     with work.locked():
         fingerprint = run_fingerprint(gen, env_kwargs, features, generator)
@@ -104,7 +120,7 @@ def generate(
         )
         progress = _Progress(generator, len(todo), done, len(failed))
         if todo:
-            BACKENDS[backend_name(gen)](gen, job, work, progress)
+            backend.run(gen, job, work, progress)
         progress.close()
         report = progress.report(work.root, episodes_written=len(work.completed()))
         if not report.episodes_written:

@@ -44,11 +44,9 @@ def _unreachable(address: str, why: object) -> RayUnavailableError:
     )
 
 
-def connect(address: str) -> bool:
-    """Connect this process to the cluster at `address`; False if it already was (then it stays so)."""
-    ray = import_ray()
-    if ray.is_initialized():
-        return False
+def check_reachable(address: str) -> None:
+    """Raise one line if Ray is missing, `address` is malformed or nothing listens there (no Ray call)."""
+    import_ray()
     if address != "auto" and not address.startswith("ray://"):
         host, _, port = address.rpartition(":")
         if not host or not port.isdigit():
@@ -59,6 +57,14 @@ def connect(address: str) -> bool:
             socket.create_connection((host, int(port)), timeout=CONNECT_TIMEOUT_S).close()
         except OSError as e:
             raise _unreachable(address, e) from None
+
+
+def connect(address: str) -> bool:
+    """Connect this process to the cluster at `address`; False if it already was (then it stays so)."""
+    ray = import_ray()
+    if ray.is_initialized():
+        return False
+    check_reachable(address)
     try:
         ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
     except ConnectionError as e:
