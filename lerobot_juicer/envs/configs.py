@@ -216,13 +216,15 @@ class JuicerAssemblyEnvConfig(JuicerEnvConfig):
     task: str | None = "peg_in_hole"
     # Total clearance between a part and its socket, metres (1–2 mm is tight).
     clearance: float = 0.0015
+    # Parts go in only as they are turned, as FurnitureSim's threads (one_leg); false: straight insertion.
+    screw: bool = False
 
     def task_names(self) -> list[str]:
         get_task_class(self.task, self.family)
         return [self.task]
 
     def task_options(self, task: str) -> dict:
-        return {"clearance": self.clearance}
+        return {"clearance": self.clearance, "screw": self.screw}
 
 
 @EnvConfig.register_subclass("juicer_tabletop")

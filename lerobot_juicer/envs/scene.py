@@ -108,6 +108,7 @@ def build_scene(robot: RobotSpec, task: Task, options: SceneOptions) -> mujoco.M
     frame = spec.worldbody.add_frame(name="robot_mount")
     spec.attach(robot_model_spec(robot, options.robot_model), prefix=ROBOT_PREFIX, frame=frame)
     task.build(spec, robot)
+    task.build_mechanisms(spec)
     if not options.shadows:
         for geom in spec.geoms:
             geom.castshadow = False

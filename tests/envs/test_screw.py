@@ -3,6 +3,8 @@ as it is turned (one pitch per turn) until seated, comes free when turned back t
 (and, turned on, clicks onto the thread again, as a real one does), and the whole state round-trips
 through `mj_setState`."""
 
+from dataclasses import replace
+
 import mujoco
 import numpy as np
 import pytest
@@ -69,10 +71,10 @@ def _tip_depth(model, data) -> float:
     return TOP - (data.xpos[model.body("part/leg").id][2] - HALF)
 
 
-@pytest.mark.parametrize("yaw", [0.3, 2.0, 5.0])
-def test_a_dropped_leg_is_caught_where_the_thread_meets_it_and_pushing_does_not_drive_it(yaw):
-    model, data, threads = _scene()
-    _place(model, data, height=0.005, yaw=yaw)
+@pytest.mark.parametrize(("yaw", "tip_first"), [(0.3, "-z"), (2.0, "-z"), (5.0, "-z"), (2.0, "+z")])
+def test_a_dropped_leg_is_caught_where_the_thread_meets_it_and_pushing_does_not_drive_it(yaw, tip_first):
+    model, data, threads = _scene(replace(THREAD, tip_first=tip_first))
+    _place(model, data, height=0.005, yaw=yaw, tilt=0.0 if tip_first == "-z" else np.pi)  # +z: upside down
     _run(model, data, threads, 0.5)
     assert threads.engaged(data) == [True]
     start = FURNITURE_PITCH * yaw / (2 * np.pi)
@@ -142,6 +144,8 @@ def test_a_caught_thread_is_restored_by_mj_set_state():
 
 
 def test_thread_names_are_unique_and_bind_comes_first():
+    with pytest.raises(ValueError, match="tip_first must be one of -z, \\+z"):
+        replace(THREAD, tip_first="z")
     with pytest.raises(ValueError, match="unique"):
         Threads([THREAD, THREAD])
     with pytest.raises(RuntimeError, match="bind"):

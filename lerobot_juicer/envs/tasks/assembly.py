@@ -13,7 +13,8 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from lerobot_juicer.envs.tasks.base import PART_PREFIX, Evaluation, Task, body_pose
+from lerobot_juicer.envs.tasks.base import PART_PREFIX, TASKS, Evaluation, Task, body_pose
+from lerobot_juicer.envs.tasks.screw import Thread, Threads
 
 if TYPE_CHECKING:
     import mujoco
@@ -61,10 +62,37 @@ class AssemblyTask(Task):
     family: ClassVar[str] = "assembly"
     assemblies: ClassVar[list[Assembly]] = []
 
-    def __init__(self, clearance: float = 0.0015):
+    def __init__(self, clearance: float = 0.0015, screw: bool = False):
         if not 0.0 < clearance < 0.01:
             raise ValueError(f"clearance must be in (0, 0.01) m, got {clearance}")
         self.clearance = clearance
+        threads = self.thread_specs() if screw else []
+        if screw and not threads:
+            screwed = [
+                name
+                for name, cls in TASKS.items()
+                if issubclass(cls, AssemblyTask) and cls.thread_specs is not AssemblyTask.thread_specs
+            ]
+            raise ValueError(
+                f"task {self.name!r} has no screw threads (--env.screw=true); tasks with threads: {', '.join(screwed)}"
+            )
+        self.threads = Threads(threads) if threads else None
+        self.has_dynamics = self.threads is not None
+
+    def thread_specs(self) -> list[Thread]:
+        """The task's screw threads, used with `screw=True` (the parts then go in only as they are turned)."""
+        return []
+
+    def build_mechanisms(self, spec: mujoco.MjSpec) -> None:
+        if self.threads is not None:
+            self.threads.build(spec)
+
+    def bind(self, model: mujoco.MjModel) -> None:
+        if self.threads is not None:
+            self.threads.bind(model)
+
+    def after_substep(self, env: JuicerEnv) -> None:
+        self.threads.step(env.model, env.data)  # only called when has_dynamics: there are threads
 
     def assembled(self, model: mujoco.MjModel, data: mujoco.MjData, robot_geoms: np.ndarray) -> list[bool]:
         """One flag per assembly, in order: the child in place, untouched by the geoms flagged in
@@ -95,12 +123,23 @@ class AssemblyTask(Task):
 
     def describe(self, env: JuicerEnv) -> dict:
         done = self.assembled(env.model, env.data, env.robot_geoms)
-        return {
+        out = {
             "assemblies": [
                 {"child": a.child, "parent": a.parent, "assembled": ok}
                 for a, ok in zip(self.assemblies, done, strict=True)
             ]
         }
+        if self.threads is not None:
+            out["threads"] = [
+                {"thread": t.name, "engaged": engaged, "turns": round(turns, 3)}
+                for t, engaged, turns in zip(
+                    self.threads.threads,
+                    self.threads.engaged(env.data),
+                    self.threads.turned(env.data),
+                    strict=True,
+                )
+            ]
+        return out
 
     def layout_ok(self, env: JuicerEnv) -> bool:
         return self.pick_room(env.model, env.data) > PICK_ROOM

@@ -139,6 +139,10 @@ class Task:
     def build(self, spec: mujoco.MjSpec, robot: RobotSpec) -> None:
         raise NotImplementedError
 
+    def build_mechanisms(self, spec: mujoco.MjSpec) -> None:
+        """Joints and equalities that act between parts (screw threads), added once every part and the
+        robot are in the spec; none by default."""
+
     def bind(self, model: mujoco.MjModel) -> None:
         """Called once with the compiled scene, before the first reset: a task that switches model fields
         per episode (transport's toy) keeps the model here."""

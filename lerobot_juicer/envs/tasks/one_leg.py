@@ -22,6 +22,7 @@ from lerobot_juicer.envs.tasks.base import (
     yaw_quat,
 )
 from lerobot_juicer.envs.tasks.geometry import PART_FRICTION, add_box, add_part_body, add_ring_socket
+from lerobot_juicer.envs.tasks.screw import Thread
 
 if TYPE_CHECKING:
     import mujoco
@@ -48,6 +49,24 @@ class OneLeg(AssemblyTask):
     assemblies = [
         Assembly("leg", "tabletop", (*SOCKET_AT, TOP_HALF[2] + LEG_HALF_LENGTH), symmetry=Symmetry.CYLINDER)
     ]
+
+    def thread_specs(self) -> list[Thread]:
+        """One thread per leg end into the socket, seated with the leg 0.5 mm above the tabletop."""
+        mouth = (*SOCKET_AT, TOP_HALF[2] + SOCKET_HEIGHT)
+        return [
+            Thread(
+                name=f"socket_{end}",
+                male="leg",
+                female="tabletop",
+                mouth=mouth,
+                axis=(0.0, 0.0, -1.0),
+                tip=LEG_HALF_LENGTH,
+                seat_depth=SOCKET_HEIGHT - 0.0005,
+                tip_first=end,
+                max_offset=max(self.clearance, 0.001),
+            )
+            for end in ("-z", "+z")
+        ]
 
     def build(self, spec: mujoco.MjSpec, robot: RobotSpec) -> None:
         import mujoco

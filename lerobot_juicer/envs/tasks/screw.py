@@ -41,13 +41,17 @@ HINGE_ARMATURE = 1e-4  # kg·m²
 RELEASE_TORQUE_SHARE = 0.25  # an outward turn at the start this large (× the thread's friction) frees it
 
 
+_TIP_SIGN = {"-z": -1.0, "+z": 1.0}
+
+
 @dataclass(frozen=True)
 class Thread:
     """A threaded hole in part `female` that part `male` screws into.
 
     `mouth` is the hole's mouth in the female's frame and `axis` the unit vector, in that frame, that
-    points into the hole. The male's screw axis is its own z axis, inserted tip first along −z, the tip
-    `tip` metres below its origin. `seat_depth` is the tip's depth below the mouth when seated; the thread
+    points into the hole. The male's screw axis is its own z axis, inserted tip first along −z (or +z
+    with `tip_first="+z"`: a plain rod threaded at both ends has one thread per end), the tip `tip`
+    metres from its origin. `seat_depth` is the tip's depth below the mouth when seated; the thread
     meets a part turned θ at `pitch · θ / 2π`, so it turns `seat_depth / pitch` turns at most
     (FurnitureSim: 25–31 mm deep, 1.6–2 turns engaged at its pitch).
     """
@@ -59,12 +63,22 @@ class Thread:
     axis: tuple[float, float, float]
     tip: float
     seat_depth: float
+    tip_first: str = "-z"
     pitch: float = FURNITURE_PITCH
     max_tilt_deg: float = 10.0  # capture: the male's axis within this of the bore's
     max_offset: float = 0.003  # capture: the tip within this of the bore's axis, m
     release_angle: float = 0.02  # rad from the thread's start: turned back this far and on, the part is free
     friction: float = 0.02  # N·m of dry friction on the turn: a released part does not spin back out
     damping: float = 0.002  # N·m·s per rad
+
+    def __post_init__(self):
+        if self.tip_first not in _TIP_SIGN:
+            raise ValueError(f"thread {self.name!r}: tip_first must be one of {', '.join(_TIP_SIGN)}")
+
+    @property
+    def inward_sign(self) -> float:
+        """The sign of the male's z axis that goes into the hole."""
+        return _TIP_SIGN[self.tip_first]
 
     @property
     def turns(self) -> float:
@@ -133,10 +147,11 @@ class Threads:
                 solref_limit=list(THREAD_SOLREF),
                 solimp_limit=list(THREAD_SOLIMP),
             )
-            # The carrier seen from the male: its origin at the male's tip, its z along the male's −z.
+            # The carrier seen from the male: its origin at the male's tip, its z along the male's inward
+            # axis (−z: a half turn about x; +z: the male's own frame), so the male's x is the hinge angle.
             weld = np.zeros(mujoco.mjNEQDATA)
-            weld[3:6] = (0.0, 0.0, -t.tip)
-            weld[6:10] = (0.0, 1.0, 0.0, 0.0)
+            weld[3:6] = (0.0, 0.0, t.inward_sign * t.tip)
+            weld[6:10] = (0.0, 1.0, 0.0, 0.0) if t.inward_sign < 0 else (1.0, 0.0, 0.0, 0.0)
             weld[10] = 1.0
             spec.add_equality(
                 name=f"{t.name}/weld",
@@ -224,7 +239,7 @@ class Threads:
         mouth = data.site_xpos[i["mouth"]]
         frame = data.site_xmat[i["mouth"]].reshape(3, 3)  # columns: the bore's x, y and axis (inward)
         male = data.xmat[i["male"]].reshape(3, 3)
-        inward = -male[:, 2]  # the male goes in tip first, along its −z
+        inward = t.inward_sign * male[:, 2]  # the male goes in tip first
         if inward @ frame[:, 2] < np.cos(np.deg2rad(t.max_tilt_deg)):
             return None
         tip = data.xpos[i["male"]] + t.tip * inward - mouth

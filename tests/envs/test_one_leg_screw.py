@@ -1,0 +1,66 @@
+"""`one_leg` with `--env.screw=true`: the leg stood in the socket is caught by the thread, goes in only as
+it is turned, and is assembled once seated and at rest; without the flag it drops straight in."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from lerobot_juicer.envs.env import JuicerEnv
+from lerobot_juicer.envs.tasks.one_leg import LEG_HALF_LENGTH, SOCKET_AT, SOCKET_HEIGHT, TOP_HALF
+
+
+def _stand_leg_over_socket(env: JuicerEnv, lift: float = 0.004) -> int:
+    """The leg upright over the socket's mouth, `lift` above it; returns the leg's body id."""
+    top = env.data.body("part/tabletop")
+    rot = top.xmat.reshape(3, 3)
+    mouth = top.xpos + rot @ np.array([*SOCKET_AT, TOP_HALF[2] + SOCKET_HEIGHT])
+    q = env.model.joint("part/leg").qposadr[0]
+    env.data.qpos[q : q + 7] = [*(mouth + [0, 0, lift + LEG_HALF_LENGTH]), 1.0, 0.0, 0.0, 0.0]
+    env.data.qvel[env.model.joint("part/leg").dofadr[0] : env.model.joint("part/leg").dofadr[0] + 6] = 0
+    mujoco.mj_forward(env.model, env.data)
+    return env.model.body("part/leg").id
+
+
+def _simulate(env: JuicerEnv, seconds: float, torque: float = 0.0, push: float = 0.0) -> None:
+    leg = env.model.body("part/leg").id
+    for _ in range(int(seconds / env.model.opt.timestep)):
+        env.data.xfrc_applied[leg] = [0, 0, -push, 0, 0, torque]
+        mujoco.mj_step(env.model, env.data)
+        if env.task_impl.has_dynamics:
+            env.task_impl.after_substep(env)
+    env.data.xfrc_applied[leg] = 0
+
+
+def _assembled(env: JuicerEnv) -> int:
+    return env.task_impl.evaluate(env).info["parts_assembled"]
+
+
+def test_a_screwed_leg_goes_in_only_when_turned():
+    env = JuicerEnv(task="one_leg", robot="so100", obs_type="state", task_options={"screw": True})
+    env.reset(seed=0)
+    _stand_leg_over_socket(env)
+    _simulate(env, 0.5, push=0.5)  # pushed down hard, not turned
+    [thread] = [t for t in env.task_impl.describe(env)["threads"] if t["engaged"]]
+    assert _assembled(env) == 0
+    assert "not in place" in env.task_impl.unmet(env)[0]
+    _simulate(env, 4.0, torque=-0.05)  # clockwise from above: in
+    _simulate(env, 1.0)  # released, settling
+    [thread] = [t for t in env.task_impl.describe(env)["threads"] if t["engaged"]]
+    assert thread["turns"] == pytest.approx((SOCKET_HEIGHT - 0.0005) / 0.0094, abs=0.02)
+    assert _assembled(env) == 1
+    env.close()
+
+
+def test_without_the_flag_the_leg_drops_straight_in():
+    env = JuicerEnv(task="one_leg", robot="so100", obs_type="state")
+    env.reset(seed=0)
+    _stand_leg_over_socket(env)
+    _simulate(env, 1.5)
+    assert "threads" not in env.task_impl.describe(env)
+    assert _assembled(env) == 1
+    env.close()
+
+
+def test_a_task_without_threads_names_the_ones_with_them():
+    with pytest.raises(ValueError, match="peg_in_hole.* has no screw threads.*tasks with threads: one_leg"):
+        JuicerEnv(task="peg_in_hole", obs_type="state", task_options={"screw": True})
