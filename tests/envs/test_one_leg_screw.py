@@ -9,16 +9,28 @@ from lerobot_juicer.envs.env import JuicerEnv
 from lerobot_juicer.envs.tasks.one_leg import LEG_HALF_LENGTH, SOCKET_AT, SOCKET_HEIGHT, TOP_HALF
 
 
-def _stand_leg_over_socket(env: JuicerEnv, lift: float = 0.004) -> int:
-    """The leg upright over the socket's mouth, `lift` above it; returns the leg's body id."""
+def _stand_leg_over_socket(env: JuicerEnv, lift: float = 0.004, angle: float | None = 0.3) -> None:
+    """The leg upright over the socket's mouth, `lift` above it, at rest, turned `angle` (rad) past where
+    the thread starts: caught pitch · angle / 2π (0.45 mm) down, far from seated (None: unthreaded,
+    not turned)."""
     top = env.data.body("part/tabletop")
-    rot = top.xmat.reshape(3, 3)
-    mouth = top.xpos + rot @ np.array([*SOCKET_AT, TOP_HALF[2] + SOCKET_HEIGHT])
-    q = env.model.joint("part/leg").qposadr[0]
-    env.data.qpos[q : q + 7] = [*(mouth + [0, 0, lift + LEG_HALF_LENGTH]), 1.0, 0.0, 0.0, 0.0]
-    env.data.qvel[env.model.joint("part/leg").dofadr[0] : env.model.joint("part/leg").dofadr[0] + 6] = 0
+    mouth = top.xpos + top.xmat.reshape(3, 3) @ np.array([*SOCKET_AT, TOP_HALF[2] + SOCKET_HEIGHT])
+    heading = 0.0
+    if angle is not None:
+        bore = env.data.site("socket_-z/mouth").xmat.reshape(3, 3)
+        x = np.cos(angle) * bore[:, 0] + np.sin(angle) * bore[:, 1]
+        heading = np.arctan2(x[1], x[0])
+    joint = env.model.joint("part/leg")
+    q, v = joint.qposadr[0], joint.dofadr[0]
+    env.data.qpos[q : q + 7] = [
+        *(mouth + [0, 0, lift + LEG_HALF_LENGTH]),
+        np.cos(heading / 2),
+        0,
+        0,
+        np.sin(heading / 2),
+    ]
+    env.data.qvel[v : v + 6] = 0
     mujoco.mj_forward(env.model, env.data)
-    return env.model.body("part/leg").id
 
 
 def _simulate(env: JuicerEnv, seconds: float, torque: float = 0.0, push: float = 0.0) -> None:
@@ -54,7 +66,7 @@ def test_a_screwed_leg_goes_in_only_when_turned():
 def test_without_the_flag_the_leg_drops_straight_in():
     env = JuicerEnv(task="one_leg", robot="so100", obs_type="state")
     env.reset(seed=0)
-    _stand_leg_over_socket(env)
+    _stand_leg_over_socket(env, angle=None)
     _simulate(env, 1.5)
     assert "threads" not in env.task_impl.describe(env)
     assert _assembled(env) == 1

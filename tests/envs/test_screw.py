@@ -49,7 +49,7 @@ def _scene(thread: Thread = THREAD):
 def _place(model, data, height: float, yaw: float, tilt: float = 0.0, offset: float = 0.0) -> None:
     """The leg upright above the mouth: its tip `height` above the rim, turned `yaw` about the bore."""
     q = model.joint("part/leg").qposadr[0]
-    heading = np.pi / 2 - yaw  # about the world z: the bore's frame has x along the world y, z down
+    heading = -np.pi / 2 - yaw  # about the world z: the bore's frame has x along the world −y, z down
     quat_yaw = np.array([np.cos(heading / 2), 0, 0, np.sin(heading / 2)])
     quat_tilt = np.array([np.cos(tilt / 2), np.sin(tilt / 2), 0, 0])
     quat = np.zeros(4)

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lerobot_juicer.envs.tasks.base import PART_PREFIX
+from lerobot_juicer.transforms import make_pose, perpendicular, quat_wxyz
 
 if TYPE_CHECKING:
     import mujoco
@@ -91,16 +92,9 @@ class Thread:
 
 def _frame_quat(axis) -> np.ndarray:
     """A quaternion whose frame has +z along `axis` (the carrier's and the mouth site's frame)."""
-    import mujoco
-
     z = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, np.column_stack([x, y, z]).ravel())
-    return quat
+    x = perpendicular(z)
+    return quat_wxyz(make_pose(np.zeros(3), np.column_stack([x, np.cross(z, x), z])))
 
 
 class Threads:
