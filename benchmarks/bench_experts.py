@@ -1,6 +1,6 @@
 """Scripted-expert benchmark: success rate, episode length and planning time per robot × task.
 
-    .venv/bin/python benchmarks/bench_experts.py --seeds 10 [--robots so100 koch] [--tasks peg_in_hole]
+    .venv/bin/python benchmarks/bench_experts.py --seeds 10 [--robots so100 koch] [--tasks peg_in_hole] [--screw]
 
 Runs state-only envs (no rendering) through `ExpertProducer`, the path `juicer-demos` records with: an
 episode succeeds when its last frame has the part assembled, released and at rest. A `PlanningFailed`
@@ -22,11 +22,10 @@ from lerobot_juicer.envs.env import JuicerEnv
 from lerobot_juicer.envs.robot_catalog import ROBOTS
 
 
-def run_cell(task: str, robot: str, seeds: int, noise: float) -> dict:
-    env = JuicerEnv(task=task, robot=robot, obs_type="state")
-    producer = ExpertProducer(
-        ScriptedExpertFactory(task, noise), max_steps=int(env.task_impl.episode_seconds * env.options.fps)
-    )
+def run_cell(task: str, robot: str, seeds: int, noise: float, options: dict) -> dict:
+    env = JuicerEnv(task=task, robot=robot, obs_type="state", task_options=options)
+    seconds = type(env.task_impl).time_limit(**options)
+    producer = ExpertProducer(ScriptedExpertFactory(task, noise), max_steps=int(seconds * env.options.fps))
     ok, lengths, plan_times, no_plan = [], [], [], 0
     begin = time.perf_counter()
     for seed in range(seeds):
@@ -57,16 +56,20 @@ def main() -> None:
     parser.add_argument("--robots", nargs="+", default=list(ROBOTS))
     parser.add_argument("--tasks", nargs="+", default=list(EXPERTS))
     parser.add_argument("--noise", type=float, default=0.0)
+    parser.add_argument("--screw", action="store_true", help="tasks with threads screwed (--env.screw=true)")
     args = parser.parse_args()
+    options = {"screw": True} if args.screw else {}
     header = (
         f"{'task':<12} {'robot':<6} {'success':>8} {'no plan':>8} {'mean len':>9} {'plan s':>7} {'wall s':>7}"
     )
-    print(f"{args.seeds} seeds per cell, randomness=low, joint actions, noise={args.noise}")
+    print(
+        f"{args.seeds} seeds per cell, randomness=low, joint actions, noise={args.noise}, screw={args.screw}"
+    )
     print(header)
     print("-" * len(header))
     for task in args.tasks:
         for robot in args.robots:
-            r = run_cell(task, robot, args.seeds, args.noise)
+            r = run_cell(task, robot, args.seeds, args.noise, options)
             print(
                 f"{task:<12} {robot:<6} {r['success']:>8.0%} {r['no_plan']:>8d} {r['length']:>9.0f} "
                 f"{r['plan_s']:>7.2f} {r['wall_s']:>7.0f}",

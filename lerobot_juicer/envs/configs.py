@@ -135,7 +135,7 @@ class JuicerEnvConfig(EnvConfig):
         return gym_id(get_task_class(self.task_names()[0]).gym_name)
 
     def max_steps_of(self, task: str) -> int:
-        seconds = self.episode_seconds or get_task_class(task).episode_seconds
+        seconds = self.episode_seconds or get_task_class(task).time_limit(**self.task_options(task))
         return int(round(seconds * self.fps))
 
     @property

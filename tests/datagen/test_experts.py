@@ -70,6 +70,23 @@ def test_canonical_grasp_is_the_same_across_episodes_and_random_grasps_are_not()
         make_expert("peg_in_hole", grasp_choice="nearest")
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ["so100", "panda"])
+def test_the_expert_turns_a_caught_leg_home_with_re_grasps(robot):
+    """With threads, the leg let go in the socket's mouth is grasped from above and turned, let go and
+    grasped again, until its thread is seated; the episode ends with it released."""
+    env = JuicerEnv(task="one_leg", robot=robot, obs_type="state", task_options={"screw": True})
+    seconds = type(env.task_impl).time_limit(screw=True)
+    episode = record_episode(env, make_expert("one_leg"), seed=0, max_steps=int(seconds * 30))
+    assert episode.success, episode.metadata
+    assert env.task_impl.threads.seated(env.data, "leg", "tabletop")
+    gripper = np.array([f.action[-1] for f in episode.frames])
+    closed = gripper < 0.5 * (gripper.max() + gripper.min())
+    grasps = int(np.sum(closed[1:] & ~closed[:-1]))
+    assert grasps >= 3, grasps  # the pick, then at least two twists
+    assert not closed[-1]
+
+
 def test_insertion_stops_to_re_aim_at_each_height_and_still_succeeds():
     """A part that keeps turning in the jaws on the way down is re-aimed just above its parent."""
     from dataclasses import replace

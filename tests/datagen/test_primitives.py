@@ -14,7 +14,12 @@ from lerobot_juicer.datagen.experts.primitives.collision import (
     HeldPart,
 )
 from lerobot_juicer.datagen.experts.primitives.geometry import RayCaster, part_mesh
-from lerobot_juicer.datagen.experts.primitives.grasp import GraspConfig, grasp_candidates, spun_into_arm_plane
+from lerobot_juicer.datagen.experts.primitives.grasp import (
+    GraspConfig,
+    end_grasps,
+    grasp_candidates,
+    spun_into_arm_plane,
+)
 from lerobot_juicer.datagen.experts.primitives.motions import (
     CartesianConfig,
     JointMotion,
@@ -286,6 +291,44 @@ def test_revolute_motion_traces_an_arc_about_the_axis():
     assert np.allclose(poses[-1][:3, :3], rotation_about(axis, np.pi / 2) @ start[:3, :3])
     angles = np.unwrap([np.arctan2(*(p[:3, 3] - origin)[1::-1]) for p in poses])
     assert np.all(np.diff(angles) > 0)
+
+
+def test_a_revolute_motion_with_a_lead_advances_one_pitch_per_turn_along_its_axis():
+    """A screw's motion: the hand turns about the axis and follows the thread along it."""
+    origin, down = np.array([0.2, 0.05, 0.0]), np.array([0.0, 0.0, -1.0])
+    start = make_pose(origin + [0.004, 0.0, 0.08], rotation_about([1, 0, 0], np.pi))
+    pitch = 0.0094
+    motion = JointMotion("revolute", tuple(down), 1.5 * np.pi, tuple(origin), lead=pitch / (2 * np.pi))
+    poses = joint_motion_poses(start, motion, 30)
+    drop = start[2, 3] - np.array([p[2, 3] for p in poses])
+    assert np.isclose(drop[-1], 0.75 * pitch) and np.all(np.diff(drop) >= 0)
+    radii = [np.linalg.norm((p[:3, 3] - origin)[:2]) for p in poses]
+    assert np.allclose(radii, 0.004)
+    assert np.allclose(poses[-1][:3, :3], rotation_about(down, 1.5 * np.pi) @ start[:3, :3])
+    flat = joint_motion_poses(start, replace(motion, lead=0.0), 30)
+    assert np.allclose([p[2, 3] for p in flat], start[2, 3])
+
+
+def test_end_grasps_come_down_the_axis_onto_the_free_end_across_the_diameter():
+    """The grasps that turn a standing leg: approach along the leg, contacts `depth` below its top."""
+    env = JuicerEnv(task="one_leg", robot="so100", obs_type="state")
+    caster = RayCaster(part_mesh(env.model, "leg"))
+    depth, g = 0.012, env.robot.gripper
+    for inward in ((0.0, 0.0, -1.0), (0.0, 0.0, 1.0)):
+        grasps = end_grasps(caster, "leg", np.array(inward), depth, env.robot, GraspConfig(), 8)
+        assert len(grasps) == 8
+        closings = np.array([gr.part_from_tcp[:3, 0] for gr in grasps])
+        for grasp in grasps:
+            assert np.allclose(grasp.part_from_tcp[:3, 2], inward)  # approach along the axis
+            assert np.isclose(grasp.part_from_tcp[:3, 0] @ inward, 0.0)
+            assert np.isclose(grasp.width, 2 * 0.008, atol=1e-4)  # across the leg's diameter
+            assert np.isclose(grasp.contact @ np.array(inward), -0.035 + depth, atol=1e-4)
+            assert np.allclose(grasp.contact[:2], 0.0, atol=1e-6)  # centred on the axis
+            fixed = grasp.part_from_tcp[:3, 3] - grasp.part_from_tcp[:3, 0] * g.closed_gap / 2
+            side = fixed - grasp.contact
+            side -= np.array(inward) * (side @ np.array(inward))
+            assert np.isclose(np.linalg.norm(side), 0.008 + GraspConfig().jaw_clearance, atol=1e-4)
+        assert np.abs(closings @ closings[0]).min() < 0.1  # the yaws go round the axis
 
 
 def test_prismatic_motion_traces_a_line_with_fixed_orientation():

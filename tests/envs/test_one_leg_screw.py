@@ -63,6 +63,32 @@ def test_a_screwed_leg_goes_in_only_when_turned():
     env.close()
 
 
+def test_a_leg_caught_within_the_position_band_counts_only_once_screwed_home():
+    """FurnitureSim's 5 mm band alone would pass a leg turned a third of a turn short; its thread must be home."""
+    env = JuicerEnv(task="one_leg", robot="so100", obs_type="state", task_options={"screw": True})
+    env.reset(seed=0)
+    _stand_leg_over_socket(env, lift=-0.009, angle=5.5)  # caught 8.2 mm down, 3.3 mm above seated
+    _simulate(env, 1.0)
+    [to_go] = [go for go in env.task_impl.threads.to_go(env.data) if go is not None]
+    assert to_go / (2 * np.pi) == pytest.approx(
+        (SOCKET_HEIGHT - 0.0005) / 0.0094 - 5.5 / (2 * np.pi), abs=0.02
+    )
+    assert _assembled(env) == 0
+    assert env.task_impl.unmet(env) == [
+        f"leg in place on tabletop but not screwed home: {to_go / (2 * np.pi):.2f} turns to go"
+    ]
+    env.close()
+
+
+def test_screwing_adds_its_time_to_the_episode():
+    from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
+
+    plain = JuicerAssemblyEnvConfig(task="one_leg")
+    screwed = JuicerAssemblyEnvConfig(task="one_leg", screw=True)
+    assert screwed.max_episode_steps - plain.max_episode_steps == 30 * 30
+    assert JuicerAssemblyEnvConfig(task="one_leg", screw=True, episode_seconds=5.0).max_episode_steps == 150
+
+
 def test_without_the_flag_the_leg_drops_straight_in():
     env = JuicerEnv(task="one_leg", robot="so100", obs_type="state")
     env.reset(seed=0)

@@ -163,3 +163,17 @@ def test_turned_on_past_the_start_the_leg_clicks_onto_the_thread_again():
     released = engaged.index(False)
     assert True in engaged[released:]  # caught again a turn later
     assert _tip_depth(model, data) > -0.002  # and never lifted out
+
+
+def test_seated_and_to_go_count_what_is_left_to_turn():
+    model, data, threads = _scene()
+    assert threads.to_go(data) == [None] and threads.seated(data, "leg", "block") is False
+    assert threads.seated(data, "leg", "floor") is None  # no thread joins them
+    _place(model, data, height=0.003, yaw=0.5)
+    _run(model, data, threads, 0.3)
+    [to_go] = threads.to_go(data)
+    assert to_go == pytest.approx(2 * np.pi * THREAD.turns - 0.5, abs=0.02)
+    assert threads.seated(data, "leg", "block") is False
+    _run(model, data, threads, 5.0, torque=-0.05)
+    assert threads.to_go(data)[0] == pytest.approx(0.0, abs=0.02)
+    assert threads.seated(data, "leg", "block") is True

@@ -61,6 +61,13 @@ class AssemblyTask(Task):
 
     family: ClassVar[str] = "assembly"
     assemblies: ClassVar[list[Assembly]] = []
+    # Added to `episode_seconds` with `screw=True`: the re-grasps that turn the parts home.
+    screw_seconds: ClassVar[float] = 0.0
+
+    @classmethod
+    def time_limit(cls, screw: bool = False, **_options) -> float:
+        """The episode's time limit (s) for these task options."""
+        return cls.episode_seconds + (cls.screw_seconds if screw else 0.0)
 
     def __init__(self, clearance: float = 0.0015, screw: bool = False):
         if not 0.0 < clearance < 0.01:
@@ -101,8 +108,14 @@ class AssemblyTask(Task):
             in_place(model, data, a)
             and at_rest(model, data, a)
             and not touches(model, data, a.child, robot_geoms)
+            and self.screwed_home(data, a)
             for a in self.assemblies
         ]
+
+    def screwed_home(self, data: mujoco.MjData, a: Assembly) -> bool:
+        """A pair joined by threads is assembled only with a thread turned home; other pairs always pass."""
+        seated = None if self.threads is None else self.threads.seated(data, a.child, a.parent)
+        return seated is not False
 
     def evaluate(self, env: JuicerEnv) -> Evaluation:
         done = self.assembled(env.model, env.data, env.robot_geoms)
@@ -115,11 +128,21 @@ class AssemblyTask(Task):
 
     def unmet(self, env: JuicerEnv) -> list[str]:
         """Each assembly's first unmet condition, in `assembled`'s order, with its measure."""
-        return [
-            reason
-            for a in self.assemblies
-            if (reason := unmet_condition(env.model, env.data, a, env.robot_geoms)) is not None
-        ]
+        reasons = []
+        for a in self.assemblies:
+            reason = unmet_condition(env.model, env.data, a, env.robot_geoms)
+            if reason is None and not self.screwed_home(env.data, a):
+                to_go = [
+                    go
+                    for t, go in zip(self.threads.threads, self.threads.to_go(env.data), strict=True)
+                    if (t.male, t.female) == (a.child, a.parent) and go is not None
+                ]
+                reason = f"{a.child} in place on {a.parent} but not screwed home: " + (
+                    f"{min(to_go) / (2 * np.pi):.2f} turns to go" if to_go else "its thread has not caught"
+                )
+            if reason is not None:
+                reasons.append(reason)
+        return reasons
 
     def describe(self, env: JuicerEnv) -> dict:
         done = self.assembled(env.model, env.data, env.robot_geoms)

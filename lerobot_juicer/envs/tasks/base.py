@@ -126,6 +126,11 @@ class Task:
     # Whether `after_substep` does anything: the env skips the call per physics step when not.
     has_dynamics: ClassVar[bool] = False
 
+    @classmethod
+    def time_limit(cls, **_options) -> float:
+        """The episode's time limit (s) for these task options."""
+        return cls.episode_seconds
+
     def __init__(self, **options):
         if options:
             raise ValueError(f"task {self.name!r} takes no options, got {', '.join(options)}")

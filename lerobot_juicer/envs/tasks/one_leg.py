@@ -41,6 +41,7 @@ LEG_ROOM = 0.012  # m between the lying leg and the tabletop's edge: a finger mu
 @register_task("one_leg", "OneLeg")
 class OneLeg(AssemblyTask):
     episode_seconds = 40.0
+    screw_seconds = 30.0
     parts = [
         PartInfo("leg", "leg", movable=True),
         PartInfo("tabletop", "tabletop", movable=True),

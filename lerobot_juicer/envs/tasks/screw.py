@@ -13,7 +13,8 @@ in, turning does, until the slide's limit seats it. Turning it back to the threa
 Everything the thread does lives in MuJoCo's integration state (joint positions and `eq_active`), and
 the weld's relative pose is fixed when the model is built, so `mj_setState` restores a captured thread
 exactly. The thread's phase relative to the female part is not modelled (any angle can start the
-thread), so a seated part's turn about the axis is arbitrary: its assembly check is axial.
+thread), so a seated part's turn about the axis is arbitrary: its assembly check is axial, plus the
+thread turned home (`Threads.seated`).
 """
 
 from __future__ import annotations
@@ -40,6 +41,9 @@ THREAD_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
 CARRIER_MASS = 0.01  # kg, gravity-compensated: the part feels it only along the bore
 HINGE_ARMATURE = 1e-4  # kg·m²
 RELEASE_TORQUE_SHARE = 0.25  # an outward turn at the start this large (× the thread's friction) frees it
+# A screwed pair counts as assembled within this turn of seated: FurnitureSim's ±20° rotation test on a
+# screwed pair, at its pitch, is what makes its 5 mm position band mean "screwed home".
+SEAT_TOLERANCE = np.deg2rad(20.0)
 
 
 _TIP_SIGN = {"-z": -1.0, "+z": 1.0}
@@ -201,6 +205,25 @@ class Threads:
             float(data.qpos[i["hinge_q"]]) / (2 * np.pi) if data.eq_active[i["weld"]] else 0.0
             for i in self._bound()
         ]
+
+    def to_go(self, data: mujoco.MjData) -> list[float | None]:
+        """One figure per thread: rad still to turn until seated (None when not engaged)."""
+        return [
+            2 * np.pi * t.turns - float(data.qpos[i["hinge_q"]]) if data.eq_active[i["weld"]] else None
+            for t, i in zip(self.threads, self._bound(), strict=True)
+        ]
+
+    def seated(self, data: mujoco.MjData, male: str, female: str) -> bool | None:
+        """Whether a thread holds `male` screwed home in `female` (within `SEAT_TOLERANCE`); None when
+        no thread joins the two parts."""
+        joins = [
+            (t, go)
+            for t, go in zip(self.threads, self.to_go(data), strict=True)
+            if (t.male, t.female) == (male, female)
+        ]
+        if not joins:
+            return None
+        return any(go is not None and go <= SEAT_TOLERANCE for _, go in joins)
 
     def step(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         import mujoco

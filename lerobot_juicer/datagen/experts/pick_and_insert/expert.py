@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from lerobot_juicer.datagen.experts.pick_and_insert import align, carry, grasp
+from lerobot_juicer.datagen.experts.pick_and_insert import align, carry, grasp, screw
 from lerobot_juicer.datagen.experts.pick_and_insert.workspace import (
     ExpertConfig,
     Plan,
@@ -59,12 +59,16 @@ class PickAndInsertExpert:
         self._queue = list(stack(self._plan.pick))
         # Each from what the hand measurably holds when it gets there: after the lift, at the pre-place.
         self._stages = [self._carry, self._align]
+        self._twists = 0
+        if env.task_impl.threads is not None:
+            self._stages.append(self._screw)
         self.planning_time = time.perf_counter() - start
 
     def act(self, observation: dict[str, Any]) -> np.ndarray | None:
         while not self._queue and self._stages:
             start = time.perf_counter()
-            self._queue = list(stack(self._stages.pop(0)()))
+            segments = self._stages.pop(0)()
+            self._queue = list(stack(segments)) if segments else []
             self.planning_time += time.perf_counter() - start
         if not self._queue:
             return None
@@ -114,6 +118,20 @@ class PickAndInsertExpert:
         stage = self._plan.place
         segments = self._descend((align.preplace_height(stage), *self.config.reaim_heights))
         return stage.insertion if segments is None else segments
+
+    def _screw(self) -> list[np.ndarray]:
+        """Once the part is let go in its hole: a twist, and the next one scheduled, until its thread is
+        home; nothing when the thread has not caught it or no grasp turns it."""
+        caught = screw.caught_thread(self.ws)
+        if caught is None or screw.done(caught[1]) or self._twists >= self.config.screw.max_twists:
+            return []
+        self._twists += 1
+        try:
+            segments = screw.twist(self.ws, *caught)
+        except PlanningFailed:
+            return []
+        self._stages.insert(0, self._screw)
+        return segments
 
     def _descend(self, heights: tuple[float, ...]) -> list[np.ndarray] | None:
         """One re-aimed step down (`align.descend`); the next height's step is scheduled to run on arrival."""

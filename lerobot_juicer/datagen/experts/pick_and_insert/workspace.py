@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from lerobot_juicer.datagen.experts.pick_and_insert.screw import ScrewConfig
 from lerobot_juicer.datagen.experts.primitives.collision import CollisionChecker, CollisionQuery, HeldPart
 from lerobot_juicer.datagen.experts.primitives.geometry import RayCaster, part_mesh
 from lerobot_juicer.datagen.experts.primitives.grasp import (
@@ -59,6 +60,7 @@ class ExpertConfig:
     # m above the place pose where the insertion stops to measure the grasp and re-aim, nearest last: for
     # a part that keeps turning in the jaws while it is lowered (a leg held across its diameter).
     reaim_heights: tuple[float, ...] = ()
+    screw: ScrewConfig = ScrewConfig()  # turning a part home once its thread has caught it
 
 
 @dataclass

@@ -107,12 +107,55 @@ def grasp_candidates(
     out = []
     for i in rng.permutation(np.flatnonzero(ok)):
         mid = centre[i] + closing[i] * (d_pos[i] - d_neg[i]) / 2
-        tcp = mid - approach[i] * setback[i]
-        if g.kind is GripperKind.JAW:  # the fixed jaw (−closing side) must meet the part's face
-            tcp = tcp - closing[i] * (width[i] / 2 + cfg.jaw_clearance - g.closed_gap / 2)
-        pose = make_pose(tcp, tcp_rotation(approach[i], closing[i]))
-        out.append(Grasp(part, pose, float(width[i]), float(setback[i]), mid))
+        out.append(
+            _grasp_at(part, mid, approach[i], closing[i], float(width[i]), float(setback[i]), robot, cfg)
+        )
     return out
+
+
+def _grasp_at(
+    part: str,
+    mid: np.ndarray,
+    approach: np.ndarray,
+    closing: np.ndarray,
+    width: float,
+    setback: float,
+    robot: RobotSpec,
+    cfg: GraspConfig,
+) -> Grasp:
+    """The grasp whose contacts, `width` apart along `closing`, are centred at `mid` (part frame)."""
+    tcp = mid - approach * setback
+    if robot.gripper.kind is GripperKind.JAW:  # the fixed jaw (−closing side) must meet the part's face
+        tcp = tcp - closing * (width / 2 + cfg.jaw_clearance - robot.gripper.closed_gap / 2)
+    return Grasp(part, make_pose(tcp, tcp_rotation(approach, closing)), width, setback, mid)
+
+
+def end_grasps(
+    mesh_caster: RayCaster,
+    part: str,
+    inward: np.ndarray,
+    depth: float,
+    robot: RobotSpec,
+    cfg: GraspConfig,
+    yaws: int,
+) -> list[Grasp]:
+    """Grasps of a round part from the end opposite `inward` (its axis, part frame, pointing away from
+    that end), approaching along `inward`, across the diameter, one per yaw about the axis.
+
+    The contact line lies `depth` (m) below the end, the tcp the middle of `cfg.tcp_setback` behind it:
+    the grasp a person takes to turn a leg caught by its thread, fingers on its top, clear of the hole.
+    """
+    inward = np.asarray(inward, float) / np.linalg.norm(inward)
+    vertices = np.asarray(mesh_caster.mesh.vertices)
+    along = vertices @ inward
+    radius = float(np.max(np.linalg.norm(vertices - np.outer(along, inward), axis=1)))
+    mid = inward * (float(along.min()) + depth)
+    setback = float(np.mean(cfg.tcp_setback)) * robot.gripper.finger_length
+    base = perpendicular(inward)
+    return [
+        _grasp_at(part, mid, inward, rotation_about(inward, yaw) @ base, 2 * radius, setback, robot, cfg)
+        for yaw in np.linspace(0.0, 2 * np.pi, yaws, endpoint=False)
+    ]
 
 
 def spun_into_arm_plane(candidates: list[Grasp], world_from_part: np.ndarray) -> list[Grasp]:

@@ -149,16 +149,20 @@ class JointMotion:
     # Revolute only: the hand turns with the part (a rigid grasp), or keeps its orientation while its
     # position follows the arc (a handle rolling in the fingers, what ScalingUp's 6-DoF mode does).
     turn_hand: bool = True
+    # Revolute only: m advanced along the axis per rad turned (a screw thread: pitch / 2π).
+    lead: float = 0.0
 
 
 def revolute_poses(start: np.ndarray, motion: JointMotion, fractions: np.ndarray) -> list[np.ndarray]:
     """The grasp pose carried about the axis: position on an arc, rotation turning with it (or not)."""
     origin = np.asarray(motion.origin, float)
+    axis = np.asarray(motion.axis, float) / np.linalg.norm(motion.axis)
     out = []
     for f in fractions:
-        rot = rotation_about(np.asarray(motion.axis, float), f * motion.amount)
+        rot = rotation_about(axis, f * motion.amount)
         hand = rot @ start[:3, :3] if motion.turn_hand else start[:3, :3]
-        out.append(make_pose(origin + rot @ (start[:3, 3] - origin), hand))
+        advance = axis * (motion.lead * f * motion.amount)
+        out.append(make_pose(origin + rot @ (start[:3, 3] - origin) + advance, hand))
     return out
 
 

@@ -1,0 +1,134 @@
+"""Phase 6, screw: a part its thread has caught is turned home from above, one twist per grasp.
+
+What a person does with a table leg: grasp it across its top, turn the wrist as far as it goes while
+following the thread down, let go, back off, turn the hand back and grasp again, until the thread is
+seated. Each twist is planned when the previous one ends, from the thread's measured turn, and takes
+the grasp (of `ScrewConfig.yaws` about the axis) whose wrist turns furthest in the driving direction:
+a 5-DoF arm turns only with `wrist_roll`, so its twists are as long as that joint's room.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from lerobot_juicer.datagen.experts.primitives.collision import CollisionQuery
+from lerobot_juicer.datagen.experts.primitives.grasp import end_grasps, feasible_grasps
+from lerobot_juicer.datagen.experts.primitives.motions import (
+    CartesianConfig,
+    JointMotion,
+    cartesian_segment,
+    gripper_segment,
+    hold,
+    joint_motion_segment,
+    with_gripper,
+)
+from lerobot_juicer.datagen.recording.episode import PlanningFailed
+from lerobot_juicer.envs.tasks.screw import SEAT_TOLERANCE
+from lerobot_juicer.transforms import make_pose
+
+if TYPE_CHECKING:
+    from lerobot_juicer.datagen.experts.pick_and_insert.workspace import Workspace
+    from lerobot_juicer.envs.tasks.screw import Thread
+
+
+@dataclass(frozen=True)
+class ScrewConfig:
+    """How the expert turns a caught part home."""
+
+    yaws: int = 12  # grasps tried about the part's axis, evenly spaced
+    grasp_depth: float = 0.012  # m from the part's free end to the contact line
+    max_twist: float = np.deg2rad(170.0)  # per grasp
+    min_twist: float = np.deg2rad(15.0)  # a grasp that turns less than this is not taken
+    overshoot: float = np.deg2rad(10.0)  # turned past seated, so the last twist ends home
+    max_twists: int = 10
+    twist: CartesianConfig = CartesianConfig(linear_speed=0.03, angular_speed=1.2)
+    backoff: float = 0.03  # m straight up after letting go, before the hand turns back
+    # Shares of the grasp's pre-grasp distance tried in turn: a 5-DoF arm pointing straight down over a
+    # standing leg runs out of reach a few centimetres above it.
+    pregrasp_shares: tuple[float, ...] = (1.0, 0.5, 0.25, 0.1)
+
+
+def caught_thread(ws: Workspace) -> tuple[Thread, float] | None:
+    """The thread holding the assembly's child and the angle (rad) it still has to turn; None when no
+    thread of the pair has caught it."""
+    threads = ws.env.task_impl.threads
+    a = ws.assembly
+    for thread, to_go in zip(threads.threads, threads.to_go(ws.env.data), strict=True):
+        if (thread.male, thread.female) == (a.child, a.parent) and to_go is not None:
+            return thread, to_go
+    return None
+
+
+def twist(ws: Workspace, thread: Thread, to_go: float) -> list[np.ndarray]:
+    """One grasp-twist-release cycle from the arm's current pose.
+
+    Raises:
+        PlanningFailed: no grasp of the part's end is reachable or turns the wrist `min_twist`.
+    """
+    cfg, screw = ws.config, ws.config.screw
+    ws.checker.sync(ws.env.data)
+    part = thread.male
+    world_from_part = ws.part_pose(part)
+    inward_part = np.array([0.0, 0.0, thread.inward_sign])
+    inward = world_from_part[:3, :3] @ inward_part
+    candidates = end_grasps(
+        ws.caster, part, inward_part, screw.grasp_depth, ws.env.robot, cfg.grasp, screw.yaws
+    )
+    q0 = ws.q_now()
+    grasp_cfg = replace(cfg.grasp, pregrasp_shares=screw.pregrasp_shares)
+    feasible = feasible_grasps(
+        candidates, world_from_part, ws.ik, ws.checker, [q0[:-1]], grasp_cfg, screw.yaws, ws.g_open
+    )
+    amount = min(to_go + screw.overshoot, screw.max_twist)
+    best, best_angle = None, screw.min_twist
+    for fg in feasible:
+        motion = JointMotion(
+            "revolute", tuple(inward), amount, tuple(world_from_part[:3, 3]), lead=thread.pitch / (2 * np.pi)
+        )
+        turned = joint_motion_segment(ws.ik, fg.q_grasp, motion, screw.twist, truncate=True)
+        reached = _turned_angle(ws, fg.q_grasp, turned, inward)
+        if reached > best_angle:
+            best, best_angle = fg, reached
+    if best is None:
+        raise PlanningFailed(
+            f"no grasp of {part!r}'s end turns it {np.rad2deg(screw.min_twist):.0f}°: "
+            f"{len(candidates)} grasps, {len(feasible)} reachable"
+        )
+    # Planned again to the angle the arm reaches, so that the twist eases to a stop.
+    motion = JointMotion(
+        "revolute", tuple(inward), best_angle, tuple(world_from_part[:3, 3]), lead=thread.pitch / (2 * np.pi)
+    )
+    turning = joint_motion_segment(ws.ik, best.q_grasp, motion, screw.twist)
+    target = best.grasp.tcp_target(world_from_part)
+    approach = cartesian_segment(ws.ik, best.q_pregrasp, target, cfg.approach)
+    q_end = turning[-1]
+    tcp_end = ws.ik.pose(q_end)
+    up = make_pose(tcp_end[:3, 3] - inward * screw.backoff, tcp_end[:3, :3])
+    backoff = cartesian_segment(ws.ik, q_end, up, cfg.approach, start=tcp_end, truncate=True)
+    return [
+        ws.free_move(q0[:-1], best.q_pregrasp, ws.g_open, CollisionQuery()),
+        with_gripper(approach, ws.g_open),
+        hold(np.append(approach[-1], ws.g_open), cfg.settle_steps),
+        gripper_segment(approach[-1], ws.g_open, ws.g_closed, cfg.gripper_steps),
+        hold(np.append(approach[-1], ws.g_closed), cfg.settle_steps),
+        with_gripper(turning, ws.g_closed),
+        gripper_segment(q_end, ws.g_closed, ws.g_open, cfg.gripper_steps),
+        with_gripper(backoff, ws.g_open),
+    ]
+
+
+def _turned_angle(ws: Workspace, q_start: np.ndarray, path: np.ndarray, axis: np.ndarray) -> float:
+    """How far (rad, right-handed about `axis`) the hand's closing axis turns from `q_start` to the end
+    of `path`."""
+    if len(path) == 0:
+        return 0.0
+    x0, x1 = ws.ik.pose(q_start)[:3, 0], ws.ik.pose(path[-1])[:3, 0]
+    x0, x1 = x0 - axis * (x0 @ axis), x1 - axis * (x1 @ axis)
+    return float(np.arctan2(axis @ np.cross(x0, x1), x0 @ x1))
+
+
+def done(to_go: float) -> bool:
+    return to_go <= 0.5 * SEAT_TOLERANCE
