@@ -20,9 +20,12 @@ from lerobot_juicer.datagen.experts.primitives.motions import (
     CartesianConfig,
     JointMotion,
     cartesian_segment,
+    follow_poses,
     gripper_segment,
     hold,
+    joint_motion_poses,
     joint_motion_segment,
+    smoothstep,
     with_gripper,
 )
 from lerobot_juicer.datagen.recording.episode import PlanningFailed
@@ -39,11 +42,15 @@ class ScrewConfig:
     """How the expert turns a caught part home."""
 
     yaws: int = 12  # grasps tried about the part's axis, evenly spaced
-    grasp_depth: float = 0.012  # m from the part's free end to the contact line
+    # m from the part's free end to the contact line, all tried: deep grasps keep a 5-DoF hand low enough
+    # to point straight down (the SO-101 reaches 8 cm up over the socket, the Koch 7 cm), shallow ones keep
+    # the fingertips off the socket once the part is nearly home.
+    grasp_depths: tuple[float, ...] = (0.04, 0.03, 0.02, 0.012)
     max_twist: float = np.deg2rad(170.0)  # per grasp
     min_twist: float = np.deg2rad(15.0)  # a grasp that turns less than this is not taken
     overshoot: float = np.deg2rad(10.0)  # turned past seated, so the last twist ends home
     max_twists: int = 10
+    sweep_step: float = np.deg2rad(15.0)  # rad between the IK solves that size a grasp's room to turn
     twist: CartesianConfig = CartesianConfig(linear_speed=0.03, angular_speed=1.2)
     backoff: float = 0.03  # m straight up after letting go, before the hand turns back
     # Shares of the grasp's pre-grasp distance tried in turn: a 5-DoF arm pointing straight down over a
@@ -74,34 +81,38 @@ def twist(ws: Workspace, thread: Thread, to_go: float) -> list[np.ndarray]:
     world_from_part = ws.part_pose(part)
     inward_part = np.array([0.0, 0.0, thread.inward_sign])
     inward = world_from_part[:3, :3] @ inward_part
-    candidates = end_grasps(
-        ws.caster, part, inward_part, screw.grasp_depth, ws.env.robot, cfg.grasp, screw.yaws
-    )
+    candidates = [
+        grasp
+        for depth in screw.grasp_depths
+        for grasp in end_grasps(ws.caster, part, inward_part, depth, ws.env.robot, cfg.grasp, screw.yaws)
+    ]
     q0 = ws.q_now()
     grasp_cfg = replace(cfg.grasp, pregrasp_shares=screw.pregrasp_shares)
     feasible = feasible_grasps(
-        candidates, world_from_part, ws.ik, ws.checker, [q0[:-1]], grasp_cfg, screw.yaws, ws.g_open
+        candidates, world_from_part, ws.ik, ws.checker, [q0[:-1]], grasp_cfg, len(candidates), ws.g_open
     )
     amount = min(to_go + screw.overshoot, screw.max_twist)
-    best, best_angle = None, screw.min_twist
-    for fg in feasible:
-        motion = JointMotion(
-            "revolute", tuple(inward), amount, tuple(world_from_part[:3, 3]), lead=thread.pitch / (2 * np.pi)
-        )
-        turned = joint_motion_segment(ws.ik, fg.q_grasp, motion, screw.twist, truncate=True)
-        reached = _turned_angle(ws, fg.q_grasp, turned, inward)
-        if reached > best_angle:
-            best, best_angle = fg, reached
-    if best is None:
+    origin, lead = tuple(world_from_part[:3, 3]), thread.pitch / (2 * np.pi)
+    # Each grasp's room to turn, from a coarse IK sweep; the finest plan is made for the roomiest first.
+    room = [
+        (_room(ws, fg.q_grasp, JointMotion("revolute", tuple(inward), amount, origin, lead=lead)), k)
+        for k, fg in enumerate(feasible)
+    ]
+    for angle, k in sorted(room, reverse=True):
+        if angle < screw.min_twist:
+            break
+        best = feasible[k]
+        motion = JointMotion("revolute", tuple(inward), angle, origin, lead=lead)
+        try:
+            turning = joint_motion_segment(ws.ik, best.q_grasp, motion, screw.twist)
+            break
+        except PlanningFailed:
+            continue
+    else:
         raise PlanningFailed(
             f"no grasp of {part!r}'s end turns it {np.rad2deg(screw.min_twist):.0f}°: "
             f"{len(candidates)} grasps, {len(feasible)} reachable"
         )
-    # Planned again to the angle the arm reaches, so that the twist eases to a stop.
-    motion = JointMotion(
-        "revolute", tuple(inward), best_angle, tuple(world_from_part[:3, 3]), lead=thread.pitch / (2 * np.pi)
-    )
-    turning = joint_motion_segment(ws.ik, best.q_grasp, motion, screw.twist)
     target = best.grasp.tcp_target(world_from_part)
     approach = cartesian_segment(ws.ik, best.q_pregrasp, target, cfg.approach)
     q_end = turning[-1]
@@ -120,14 +131,16 @@ def twist(ws: Workspace, thread: Thread, to_go: float) -> list[np.ndarray]:
     ]
 
 
-def _turned_angle(ws: Workspace, q_start: np.ndarray, path: np.ndarray, axis: np.ndarray) -> float:
-    """How far (rad, right-handed about `axis`) the hand's closing axis turns from `q_start` to the end
-    of `path`."""
-    if len(path) == 0:
-        return 0.0
-    x0, x1 = ws.ik.pose(q_start)[:3, 0], ws.ik.pose(path[-1])[:3, 0]
-    x0, x1 = x0 - axis * (x0 @ axis), x1 - axis * (x1 @ axis)
-    return float(np.arctan2(axis @ np.cross(x0, x1), x0 @ x1))
+def _room(ws: Workspace, q_grasp: np.ndarray, motion: JointMotion) -> float:
+    """How far (rad) the arm follows `motion` from `q_grasp`, swept every `ScrewConfig.sweep_step`."""
+    step = ws.config.screw.sweep_step
+    n = max(2, int(np.ceil(abs(motion.amount) / step)))
+    coarse = replace(ws.config.screw.twist, max_joint_step=2.0 * step)
+    fractions = smoothstep(n)
+    reached = follow_poses(
+        ws.ik, q_grasp, joint_motion_poses(ws.ik.pose(q_grasp), motion, n), coarse, truncate=True
+    )
+    return float(abs(motion.amount) * fractions[len(reached) - 1]) if len(reached) else 0.0
 
 
 def done(to_go: float) -> bool:
