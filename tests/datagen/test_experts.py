@@ -71,13 +71,14 @@ def test_canonical_grasp_is_the_same_across_episodes_and_random_grasps_are_not()
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("robot", ["so100", "panda"])
-def test_the_expert_turns_a_caught_leg_home_with_re_grasps(robot):
+@pytest.mark.parametrize(("robot", "seed"), [("so100", 0), ("panda", 1)])
+def test_the_expert_turns_a_caught_leg_home_with_re_grasps(robot, seed):
     """With threads, the leg let go in the socket's mouth is grasped from above and turned, let go and
-    grasped again, until its thread is seated; the episode ends with it released."""
+    grasped again, until its thread is seated; the episode ends with it released. (Panda seed 0 needs a
+    single twist: its wrist turns the short remainder its thread leaves in one grasp; seed 1 needs three.)"""
     env = JuicerEnv(task="one_leg", robot=robot, obs_type="state", task_options={"screw": True})
     seconds = type(env.task_impl).time_limit(screw=True)
-    episode = record_episode(env, make_expert("one_leg"), seed=0, max_steps=int(seconds * 30))
+    episode = record_episode(env, make_expert("one_leg"), seed=seed, max_steps=int(seconds * 30))
     assert episode.success, episode.metadata
     assert env.task_impl.threads.seated(env.data, "leg", "tabletop")
     gripper = np.array([f.action[-1] for f in episode.frames])
