@@ -59,7 +59,7 @@ class PickAndInsertExpert:
         self._queue = list(stack(self._plan.pick))
         # Each from what the hand measurably holds when it gets there: after the lift, at the pre-place.
         self._stages = [self._carry, self._align]
-        self._twists = 0
+        self._twists = self._reinserts = 0
         if env.task_impl.threads is not None:
             self._stages.append(self._screw)
         self.planning_time = time.perf_counter() - start
@@ -121,9 +121,12 @@ class PickAndInsertExpert:
 
     def _screw(self) -> list[np.ndarray]:
         """Once the part is let go in its hole: a twist, and the next one scheduled, until its thread is
-        home; nothing when the thread has not caught it or no grasp turns it."""
+        home; nothing when no grasp turns it. A part the thread has not caught (let go leaning on the
+        rim) is picked and inserted again, from where it lies, up to `ScrewConfig.max_reinserts` times."""
         caught = screw.caught_thread(self.ws)
-        if caught is None or screw.done(caught[1]) or self._twists >= self.config.screw.max_twists:
+        if caught is None:
+            return self._reinsert()
+        if screw.done(caught[1]) or self._twists >= self.config.screw.max_twists:
             return []
         self._twists += 1
         try:
@@ -132,6 +135,18 @@ class PickAndInsertExpert:
             return []
         self._stages.insert(0, self._screw)
         return segments
+
+    def _reinsert(self) -> list[np.ndarray]:
+        if self._reinserts >= self.config.screw.max_reinserts:
+            return []
+        self._reinserts += 1
+        self.ws.checker.sync(self.ws.env.data)
+        try:
+            self._plan = self._plan_episode()
+        except PlanningFailed:
+            return []
+        self._stages = [self._carry, self._align, self._screw]
+        return self._plan.pick
 
     def _descend(self, heights: tuple[float, ...]) -> list[np.ndarray] | None:
         """One re-aimed step down (`align.descend`); the next height's step is scheduled to run on arrival."""

@@ -50,6 +50,7 @@ class ScrewConfig:
     min_twist: float = np.deg2rad(15.0)  # a grasp that turns less than this is not taken
     overshoot: float = np.deg2rad(10.0)  # turned past seated, so the last twist ends home
     max_twists: int = 10
+    max_reinserts: int = 1  # picks and inserts again of a part let go where the thread does not catch it
     sweep_step: float = np.deg2rad(15.0)  # rad between the IK solves that size a grasp's room to turn
     twist: CartesianConfig = CartesianConfig(linear_speed=0.03, angular_speed=1.2)
     backoff: float = 0.03  # m straight up after letting go, before the hand turns back
