@@ -88,6 +88,18 @@ def test_the_expert_turns_a_caught_leg_home_with_re_grasps(robot, seed):
     assert not closed[-1]
 
 
+@pytest.mark.slow
+def test_a_leg_the_thread_misses_is_picked_and_inserted_again():
+    """Panda seed 2 lets the leg go leaning 13° on the socket's rim, past the thread's 10° catch: the
+    expert picks it again from where it lies, inserts it, and screws it home."""
+    env = JuicerEnv(task="one_leg", robot="panda", obs_type="state", task_options={"screw": True})
+    expert = make_expert("one_leg")
+    seconds = type(env.task_impl).time_limit(screw=True)
+    episode = record_episode(env, expert, seed=2, max_steps=int(seconds * 30))
+    assert episode.success, episode.metadata
+    assert expert._reinserts == 1
+
+
 def test_insertion_stops_to_re_aim_at_each_height_and_still_succeeds():
     """A part that keeps turning in the jaws on the way down is re-aimed just above its parent."""
     from dataclasses import replace
