@@ -132,11 +132,7 @@ class AssemblyTask(Task):
         for a in self.assemblies:
             reason = unmet_condition(env.model, env.data, a, env.robot_geoms)
             if reason is None and not self.screwed_home(env.data, a):
-                to_go = [
-                    go
-                    for t, go in zip(self.threads.threads, self.threads.to_go(env.data), strict=True)
-                    if (t.male, t.female) == (a.child, a.parent) and go is not None
-                ]
+                to_go = [go for _, go in self.threads.joining(env.data, a.child, a.parent) if go is not None]
                 reason = f"{a.child} in place on {a.parent} but not screwed home: " + (
                     f"{min(to_go) / (2 * np.pi):.2f} turns to go" if to_go else "its thread has not caught"
                 )

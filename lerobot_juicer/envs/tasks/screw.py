@@ -213,14 +213,18 @@ class Threads:
             for t, i in zip(self.threads, self._bound(), strict=True)
         ]
 
-    def seated(self, data: mujoco.MjData, male: str, female: str) -> bool | None:
-        """Whether a thread holds `male` screwed home in `female` (within `SEAT_TOLERANCE`); None when
-        no thread joins the two parts."""
-        joins = [
+    def joining(self, data: mujoco.MjData, male: str, female: str) -> list[tuple[Thread, float | None]]:
+        """The threads of `male` into `female`, each with its `to_go`."""
+        return [
             (t, go)
             for t, go in zip(self.threads, self.to_go(data), strict=True)
             if (t.male, t.female) == (male, female)
         ]
+
+    def seated(self, data: mujoco.MjData, male: str, female: str) -> bool | None:
+        """Whether a thread holds `male` screwed home in `female` (within `SEAT_TOLERANCE`); None when
+        no thread joins the two parts."""
+        joins = self.joining(data, male, female)
         if not joins:
             return None
         return any(go is not None and go <= SEAT_TOLERANCE for _, go in joins)

@@ -62,12 +62,8 @@ class ScrewConfig:
 def caught_thread(ws: Workspace) -> tuple[Thread, float] | None:
     """The thread holding the assembly's child and the angle (rad) it still has to turn; None when no
     thread of the pair has caught it."""
-    threads = ws.env.task_impl.threads
-    a = ws.assembly
-    for thread, to_go in zip(threads.threads, threads.to_go(ws.env.data), strict=True):
-        if (thread.male, thread.female) == (a.child, a.parent) and to_go is not None:
-            return thread, to_go
-    return None
+    joins = ws.env.task_impl.threads.joining(ws.env.data, ws.assembly.child, ws.assembly.parent)
+    return next(((thread, to_go) for thread, to_go in joins if to_go is not None), None)
 
 
 def twist(ws: Workspace, thread: Thread, to_go: float) -> list[np.ndarray]:
@@ -92,20 +88,22 @@ def twist(ws: Workspace, thread: Thread, to_go: float) -> list[np.ndarray]:
     feasible = feasible_grasps(
         candidates, world_from_part, ws.ik, ws.checker, [q0[:-1]], grasp_cfg, len(candidates), ws.g_open
     )
+
+    def helix(angle: float) -> JointMotion:
+        """The hand's turn by `angle` about the part's axis, following its thread in."""
+        return JointMotion(
+            "revolute", tuple(inward), angle, tuple(world_from_part[:3, 3]), lead=thread.pitch / (2 * np.pi)
+        )
+
     amount = min(to_go + screw.overshoot, screw.max_twist)
-    origin, lead = tuple(world_from_part[:3, 3]), thread.pitch / (2 * np.pi)
     # Each grasp's room to turn, from a coarse IK sweep; the finest plan is made for the roomiest first.
-    room = [
-        (_room(ws, fg.q_grasp, JointMotion("revolute", tuple(inward), amount, origin, lead=lead)), k)
-        for k, fg in enumerate(feasible)
-    ]
+    room = [(_room(ws, fg.q_grasp, helix(amount)), k) for k, fg in enumerate(feasible)]
     for angle, k in sorted(room, reverse=True):
         if angle < screw.min_twist:
             break
         best = feasible[k]
-        motion = JointMotion("revolute", tuple(inward), angle, origin, lead=lead)
         try:
-            turning = joint_motion_segment(ws.ik, best.q_grasp, motion, screw.twist)
+            turning = joint_motion_segment(ws.ik, best.q_grasp, helix(angle), screw.twist)
             break
         except PlanningFailed:
             continue
