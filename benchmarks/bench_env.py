@@ -20,6 +20,16 @@ step's own figure includes the snapshot and checks of the task's success evaluat
 the scene's no-slip iterations and with none, toggled on the same compiled model
 (`env.model.opt.noslip_iterations`), in alternating rounds; median of the rounds. The arm holds its home
 pose, so the contacts solved are the parts resting on the table.
+
+    .venv/bin/python benchmarks/bench_env.py --task one_leg --screw
+    .venv/bin/python benchmarks/bench_env.py --screw-cost --steps 300 --rounds 5
+
+`--screw` builds the task with its screw threads (`--env.screw=true`), so the first table compares the
+threaded env with raw MuJoCo on the threaded model (raw skips the thread's per-substep capture check).
+`--screw-cost` measures what a thread costs per state-only `one_leg` step on SO-100 (no rendering), in
+thread CPU time over alternating rounds: without threads, with threads and the leg lying free (the
+carrier's two joints and the capture check each substep), and with the leg caught by the thread and
+standing in it (the weld and the helix equality in the solver as well).
 """
 
 from __future__ import annotations
@@ -49,10 +59,10 @@ print(json.dumps({"steps_per_s": steps / dt, "cameras": 1}))
 """
 
 
-def bench_ours(size: int, steps: int, task: str, robot: str) -> dict:
+def bench_ours(size: int, steps: int, task: str, robot: str, screw: bool = False) -> dict:
     from lerobot_juicer.envs.env import JuicerEnv
 
-    env = JuicerEnv(task=task, robot=robot, image_size=(size, size))
+    env = JuicerEnv(task=task, robot=robot, image_size=(size, size), task_options=_options(screw))
     obs, _ = env.reset(seed=0)
     action = obs["agent_pos"]
     env.step(action)  # the renderer is created lazily on the first frame
@@ -63,13 +73,17 @@ def bench_ours(size: int, steps: int, task: str, robot: str) -> dict:
     return {"steps_per_s": steps / dt, "cameras": 2}
 
 
-def bench_raw(size: int, steps: int, task: str, robot: str) -> dict:
+def _options(screw: bool) -> dict:
+    return {"screw": True} if screw else {}
+
+
+def bench_raw(size: int, steps: int, task: str, robot: str, screw: bool = False) -> dict:
     """The same compiled model and control period with bare mj_step + mujoco.Renderer calls."""
     import mujoco
 
     from lerobot_juicer.envs.env import JuicerEnv
 
-    env = JuicerEnv(task=task, robot=robot, image_size=(size, size))
+    env = JuicerEnv(task=task, robot=robot, image_size=(size, size), task_options=_options(screw))
     env.reset(seed=0)
     model, data = env.model, env.data
     ctrl = data.ctrl.copy()
@@ -132,6 +146,60 @@ def report_noslip(args) -> None:
         label = f"{iterations} (scene)" if iterations == scene else "0 (off)"
         print(f"{label:>17} | {median:>8.1f} | {runs:<30} | {median / off:.3f} of off")
     print(f"the no-slip pass costs {1 - medians[scene] / off:.1%} of the step rate without it")
+
+
+def bench_screw_cost(steps: int, rounds: int) -> dict[str, list[float]]:
+    """Seconds of thread CPU time per state-only one_leg step on SO-100, one entry per round, for the
+    scene without threads, with threads and the leg lying free, and with the leg caught by the thread."""
+    from lerobot_juicer.envs.env import JuicerEnv
+    from lerobot_juicer.testing.one_leg_states import simulate, stand_leg_over_socket
+
+    plain = JuicerEnv(task="one_leg", robot="so100", obs_type="state")
+    threaded = JuicerEnv(task="one_leg", robot="so100", obs_type="state", task_options={"screw": True})
+    # The arm holds its home pose in every scene: the reset's joint reading is the action.
+    hold = {
+        id(plain): plain.reset(seed=0)[0]["agent_pos"],
+        id(threaded): threaded.reset(seed=0)[0]["agent_pos"],
+    }
+    free_state = threaded.get_state()
+    stand_leg_over_socket(threaded)
+    simulate(threaded, 0.5)
+    if not any(threaded.task_impl.threads.engaged(threaded.data)):
+        raise SystemExit("the leg stood in the socket was not caught by the thread: nothing to measure")
+    caught_state = threaded.get_state()
+    scenes = {
+        "no threads": (plain, plain.get_state()),
+        "threads, leg free": (threaded, free_state),
+        "threads, leg caught": (threaded, caught_state),
+    }
+    seconds: dict[str, list[float]] = {name: [] for name in scenes}
+    for _ in range(rounds):
+        for name, (env, state) in scenes.items():
+            env.set_state(state)
+            env.step(hold[id(env)])
+            t = time.thread_time()
+            for _ in range(steps):
+                env.step(hold[id(env)])
+            seconds[name].append((time.thread_time() - t) / steps)
+    plain.close()
+    threaded.close()
+    return seconds
+
+
+def report_screw_cost(args) -> None:
+    seconds = bench_screw_cost(args.steps, args.rounds)
+    medians = {name: statistics.median(s) for name, s in seconds.items()}
+    base = medians["no threads"]
+    print(
+        f"one_leg on so100, obs_type=state (no rendering), control at 30 fps; thread CPU time, "
+        f"median of {args.rounds} alternating rounds of {args.steps} steps"
+    )
+    header = f"{'scene':<20} | {'ms/step':>8} | {'rounds (ms)':<34} | vs no threads"
+    print(header)
+    print("-" * len(header))
+    for name, median in medians.items():
+        runs = " ".join(f"{1e3 * s:.2f}" for s in seconds[name])
+        print(f"{name:<20} | {1e3 * median:>8.2f} | {runs:<34} | {median / base - 1:+.1%}")
 
 
 def bench_state_api(steps: int, rounds: int, task: str, robot: str) -> dict[str, float | str]:
@@ -222,6 +290,8 @@ def main() -> None:
     parser.add_argument("--noslip", action="store_true", help="compare state-only steps/s without no-slip")
     parser.add_argument("--rounds", type=int, default=5, help="--noslip/--state-api: alternating rounds")
     parser.add_argument("--state-api", action="store_true", help="cost of a snapshot + five predicates")
+    parser.add_argument("--screw", action="store_true", help="build the task with its screw threads")
+    parser.add_argument("--screw-cost", action="store_true", help="cost of a screw thread per one_leg step")
     args = parser.parse_args()
     if args.steps is None:
         args.steps = 2000 if args.noslip else 150
@@ -231,14 +301,20 @@ def main() -> None:
     if args.state_api:
         report_state_api(args)
         return
+    if args.screw_cost:
+        report_screw_cost(args)
+        return
 
-    print(f"{args.task} on {args.robot}, control at 30 fps, {os.environ['MUJOCO_GL']} rendering, no shadows")
+    threads = ", screw threads" if args.screw else ""
+    print(
+        f"{args.task}{threads} on {args.robot}, control at 30 fps, {os.environ['MUJOCO_GL']} rendering, no shadows"
+    )
     header = f"{'size':>5} | {'env':<22} | {'steps/s':>8} | {'camera frames/s':>15} | {'ratio':>22}"
     print(header)
     print("-" * len(header))
     for size in args.sizes:
-        ours = bench_ours(size, args.steps, args.task, args.robot)
-        raw = bench_raw(size, args.steps, args.task, args.robot)
+        ours = bench_ours(size, args.steps, args.task, args.robot, args.screw)
+        raw = bench_raw(size, args.steps, args.task, args.robot, args.screw)
         aloha = bench_aloha(args.aloha_python, size, args.aloha_steps) if args.aloha_python else None
         ours_fps = ours["steps_per_s"] * ours["cameras"]
         rows = [("juicer (2 cameras)", ours, f"{ours['steps_per_s'] / raw['steps_per_s']:.2f} of raw")]

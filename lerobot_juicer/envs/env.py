@@ -428,17 +428,17 @@ class JuicerEnv(gym.Env):
         counts a warning, so the counters are what tells us.
         """
         before = self._instability_count()
-        dynamics = self.task_impl.has_dynamics
-        for _ in range(n_steps):
-            mujoco.mj_step(self.model, self.data)
-            if dynamics:
+        if self.task_impl.has_dynamics:
+            for _ in range(n_steps):
+                mujoco.mj_step(self.model, self.data)
                 self.task_impl.after_substep(self)
-            if self._instability_count() != before or not np.isfinite(self.data.qacc).all():
-                self._failure = (
-                    f"simulation unstable at t={self.data.time:.3f}s (bad positions/velocities/accelerations)"
-                )
-                logger.warning("%s: %s; ending the episode", self.task, self._failure)
-                break
+        else:
+            mujoco.mj_step(self.model, self.data, n_steps)
+        if self._instability_count() != before or not np.isfinite(self.data.qacc).all():
+            self._failure = (
+                f"simulation unstable by t={self.data.time:.3f}s (bad positions/velocities/accelerations)"
+            )
+            logger.warning("%s: %s; ending the episode", self.task, self._failure)
 
     def _instability_count(self) -> int:
         w = mujoco.mjtWarning

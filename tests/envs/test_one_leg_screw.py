@@ -1,46 +1,12 @@
 """`one_leg` with `--env.screw=true`: the leg stood in the socket is caught by the thread, goes in only as
 it is turned, and is assembled once seated and at rest; without the flag it drops straight in."""
 
-import mujoco
 import numpy as np
 import pytest
 
 from lerobot_juicer.envs.env import JuicerEnv
-from lerobot_juicer.envs.tasks.one_leg import LEG_HALF_LENGTH, SOCKET_AT, SOCKET_HEIGHT, TOP_HALF
-
-
-def _stand_leg_over_socket(env: JuicerEnv, lift: float = 0.004, angle: float | None = 0.3) -> None:
-    """The leg upright over the socket's mouth, `lift` above it, at rest, turned `angle` (rad) past where
-    the thread starts: caught pitch · angle / 2π (0.45 mm) down, far from seated (None: unthreaded,
-    not turned)."""
-    top = env.data.body("part/tabletop")
-    mouth = top.xpos + top.xmat.reshape(3, 3) @ np.array([*SOCKET_AT, TOP_HALF[2] + SOCKET_HEIGHT])
-    heading = 0.0
-    if angle is not None:
-        bore = env.data.site("socket_-z/mouth").xmat.reshape(3, 3)
-        x = np.cos(angle) * bore[:, 0] + np.sin(angle) * bore[:, 1]
-        heading = np.arctan2(x[1], x[0])
-    joint = env.model.joint("part/leg")
-    q, v = joint.qposadr[0], joint.dofadr[0]
-    env.data.qpos[q : q + 7] = [
-        *(mouth + [0, 0, lift + LEG_HALF_LENGTH]),
-        np.cos(heading / 2),
-        0,
-        0,
-        np.sin(heading / 2),
-    ]
-    env.data.qvel[v : v + 6] = 0
-    mujoco.mj_forward(env.model, env.data)
-
-
-def _simulate(env: JuicerEnv, seconds: float, torque: float = 0.0, push: float = 0.0) -> None:
-    leg = env.model.body("part/leg").id
-    for _ in range(int(seconds / env.model.opt.timestep)):
-        env.data.xfrc_applied[leg] = [0, 0, -push, 0, 0, torque]
-        mujoco.mj_step(env.model, env.data)
-        if env.task_impl.has_dynamics:
-            env.task_impl.after_substep(env)
-    env.data.xfrc_applied[leg] = 0
+from lerobot_juicer.envs.tasks.one_leg import SOCKET_HEIGHT
+from lerobot_juicer.testing.one_leg_states import simulate, stand_leg_over_socket
 
 
 def _assembled(env: JuicerEnv) -> int:
@@ -50,13 +16,13 @@ def _assembled(env: JuicerEnv) -> int:
 def test_a_screwed_leg_goes_in_only_when_turned():
     env = JuicerEnv(task="one_leg", robot="so100", obs_type="state", task_options={"screw": True})
     env.reset(seed=0)
-    _stand_leg_over_socket(env)
-    _simulate(env, 0.5, push=0.5)  # pushed down hard, not turned
+    stand_leg_over_socket(env)
+    simulate(env, 0.5, push=0.5)  # pushed down hard, not turned
     [thread] = [t for t in env.task_impl.describe(env)["threads"] if t["engaged"]]
     assert _assembled(env) == 0
     assert "not in place" in env.task_impl.unmet(env)[0]
-    _simulate(env, 4.0, torque=-0.05)  # clockwise from above: in
-    _simulate(env, 1.0)  # released, settling
+    simulate(env, 4.0, torque=-0.05)  # clockwise from above: in
+    simulate(env, 1.0)  # released, settling
     [thread] = [t for t in env.task_impl.describe(env)["threads"] if t["engaged"]]
     assert thread["turns"] == pytest.approx((SOCKET_HEIGHT - 0.0005) / 0.0094, abs=0.02)
     assert _assembled(env) == 1
@@ -67,8 +33,8 @@ def test_a_leg_caught_within_the_position_band_counts_only_once_screwed_home():
     """FurnitureSim's 5 mm band alone would pass a leg turned a third of a turn short; its thread must be home."""
     env = JuicerEnv(task="one_leg", robot="so100", obs_type="state", task_options={"screw": True})
     env.reset(seed=0)
-    _stand_leg_over_socket(env, lift=-0.009, angle=5.5)  # caught 8.2 mm down, 3.3 mm above seated
-    _simulate(env, 1.0)
+    stand_leg_over_socket(env, lift=-0.009, angle=5.5)  # caught 8.2 mm down, 3.3 mm above seated
+    simulate(env, 1.0)
     [to_go] = [go for go in env.task_impl.threads.to_go(env.data) if go is not None]
     assert to_go / (2 * np.pi) == pytest.approx(
         (SOCKET_HEIGHT - 0.0005) / 0.0094 - 5.5 / (2 * np.pi), abs=0.02
@@ -92,8 +58,8 @@ def test_screwing_adds_its_time_to_the_episode():
 def test_without_the_flag_the_leg_drops_straight_in():
     env = JuicerEnv(task="one_leg", robot="so100", obs_type="state")
     env.reset(seed=0)
-    _stand_leg_over_socket(env, angle=None)
-    _simulate(env, 1.5)
+    stand_leg_over_socket(env, angle=None)
+    simulate(env, 1.5)
     assert "threads" not in env.task_impl.describe(env)
     assert _assembled(env) == 1
     env.close()

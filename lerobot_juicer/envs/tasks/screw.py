@@ -20,6 +20,7 @@ thread turned home (`Threads.seated`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -84,6 +85,10 @@ class Thread:
     def inward_sign(self) -> float:
         """The sign of the male's z axis that goes into the hole."""
         return _TIP_SIGN[self.tip_first]
+
+    @cached_property
+    def cos_max_tilt(self) -> float:
+        return float(np.cos(np.deg2rad(self.max_tilt_deg)))
 
     @property
     def turns(self) -> float:
@@ -242,6 +247,8 @@ class Threads:
                     data.eq_active[i["weld"]] = data.eq_active[i["helix"]] = 0
                     changed = True
                 continue
+            if not self._aligned(t, i, data):
+                continue
             angle = self._capture_angle(t, i, data)
             if angle is not None:
                 data.qpos[i["hinge_q"]] = angle
@@ -255,14 +262,21 @@ class Threads:
         if changed:
             mujoco.mj_forward(model, data)
 
+    @staticmethod
+    def _aligned(t: Thread, i: dict[str, int], data: mujoco.MjData) -> bool:
+        """Whether the male's inward axis lies within `max_tilt_deg` of the bore's: the capture's first
+        test, on scalars (it runs every substep for every free thread, and mostly fails)."""
+        male, bore = data.xmat[i["male"]], data.site_xmat[i["mouth"]]  # row-major 3x3: z axis at 2, 5, 8
+        cosine = male[2] * bore[2] + male[5] * bore[5] + male[8] * bore[8]
+        return t.inward_sign * cosine >= t.cos_max_tilt
+
     def _capture_angle(self, t: Thread, i: dict[str, int], data: mujoco.MjData) -> float | None:
-        """The hinge angle at which the thread meets the free male part now, or None if it does not."""
+        """The hinge angle at which the thread meets the aligned, free male part now, or None if it
+        does not."""
         mouth = data.site_xpos[i["mouth"]]
         frame = data.site_xmat[i["mouth"]].reshape(3, 3)  # columns: the bore's x, y and axis (inward)
         male = data.xmat[i["male"]].reshape(3, 3)
         inward = t.inward_sign * male[:, 2]  # the male goes in tip first
-        if inward @ frame[:, 2] < np.cos(np.deg2rad(t.max_tilt_deg)):
-            return None
         tip = data.xpos[i["male"]] + t.tip * inward - mouth
         depth = tip @ frame[:, 2]
         if np.linalg.norm(tip - depth * frame[:, 2]) > t.max_offset:
