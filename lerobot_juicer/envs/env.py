@@ -406,10 +406,14 @@ class JuicerEnv(gym.Env):
 
         return EndEffectorIK(self.robot, self.options.robot_model, config or IKConfig())
 
-    def joint_target_for_pose(self, position: np.ndarray, rotation: np.ndarray, gripper: float) -> np.ndarray:
+    def joint_target_for_pose(
+        self, position: np.ndarray, rotation: np.ndarray, gripper: float, start: np.ndarray | None = None
+    ) -> np.ndarray:
         """Joint targets in real units that put the tcp at a pose (base frame), solved from the current
-        configuration; `gripper` is the 0–100 command. Every end-effector controller goes through here."""
-        q_arm = self.ik.solve(self.data.qpos[self._qadr], position, rotation)
+        configuration (or from `start`, joint values in real units); `gripper` is the 0–100 command. Every
+        end-effector controller goes through here."""
+        q_from = self.data.qpos[self._qadr] if start is None else self.robot.to_sim(start)
+        q_arm = self.ik.solve(q_from, position, rotation)
         target = self.robot.to_real(np.concatenate([q_arm, [0.0]]))
         target[-1] = gripper
         return target

@@ -64,6 +64,9 @@ class PerturbationConfig:
     rot_tol_deg: float = 10.0
     # IK must put the tcp within this distance (m) of every interpolated pose, else it is unreachable.
     reach_tol: float = 0.004
+    # Perturbations drawn per candidate until one's whole path is within reach (checked by kinematics
+    # alone, before anything is simulated): a 5-DoF arm cannot take every 6-DoF pose near a bottleneck.
+    reach_draws: int = 8
 
 
 @dataclass
@@ -190,18 +193,20 @@ class AugmentProducer:
         self._load()
         ep, b = self._pairs[index % len(self._pairs)]
         states, actions, tasks = self._data.episode(ep)
-        rng = np.random.default_rng(seed)
-        perturbation = self.perturbation_override or sample_perturbation(rng, self.cfg, env.robot.reach)
         env.reset(seed=seed)
         env.set_state(states[b])
         held_target = env.robot.to_real(
             env.data.ctrl[env._act]
         )  # what the arm was tracking at the bottleneck
-        executed = self._move_away(env, perturbation, held_target)
+        perturbation, path, draws = self._reachable_perturbation(
+            env, np.random.default_rng(seed), held_target
+        )
+        for target in path:
+            env.step(target)
         obs = env._observation()
-        # Back through the executed waypoints to the bottleneck's target, then the demonstration from b on;
+        # Back through the path's waypoints to the bottleneck's target, then the demonstration from b on;
         # the bottleneck flag marks where the correction hands over to the demonstration.
-        correction = [*executed[-2::-1], held_target]
+        correction = [*path[-2::-1], held_target]
         replay = replay_frames(len(actions), b, self.cfg.min_replay)
         plan = [(a, self._recorded(env, a), b, 0) for a in correction]
         plan += [
@@ -215,7 +220,7 @@ class AugmentProducer:
             if i == check_at:
                 ok, reason = parts_match(env, states[check], self.cfg)
                 if not ok:
-                    return self._episode(frames, False, seed, ep, b, perturbation, reason)
+                    return self._episode(frames, False, seed, ep, b, (perturbation, draws), reason)
             frames.append(
                 Frame(
                     obs,
@@ -227,28 +232,45 @@ class AugmentProducer:
             )
             obs, _, _, _, info = env.step(joint_target)
             if "failure_reason" in info:
-                return self._episode(frames, False, seed, ep, b, perturbation, "simulation unstable")
+                return self._episode(frames, False, seed, ep, b, (perturbation, draws), "simulation unstable")
         ok, reason = parts_match(env, states[-1], self.cfg)
-        return self._episode(frames, ok, seed, ep, b, perturbation, reason and f"{reason} at the end")
+        return self._episode(
+            frames, ok, seed, ep, b, (perturbation, draws), reason and f"{reason} at the end"
+        )
 
-    def _move_away(self, env, perturbation: Perturbation, held_target: np.ndarray) -> list[np.ndarray]:
-        """Drive the tcp to the perturbed pose in small interpolated steps; return the joint targets used."""
+    def _reachable_perturbation(
+        self, env, rng: np.random.Generator, held_target: np.ndarray
+    ) -> tuple[Perturbation, list[np.ndarray], int]:
+        """The first of up to `reach_draws` sampled perturbations (one, when overridden) whose path is
+        within reach, with that path and the number of draws it took."""
+        draws = 1 if self.perturbation_override else self.cfg.reach_draws
+        for draw in range(1, draws + 1):
+            perturbation = self.perturbation_override or sample_perturbation(rng, self.cfg, env.robot.reach)
+            path = self._path_away(env, perturbation, held_target)
+            if path is not None:
+                return perturbation, path, draw
+        raise PlanningFailed(f"perturbed pose unreachable ({draws} draws)")
+
+    def _path_away(self, env, perturbation: Perturbation, held_target: np.ndarray) -> list[np.ndarray] | None:
+        """Joint targets that move the tcp from its pose now to the perturbed one in small interpolated
+        steps, each solved from the one before (kinematics only: nothing is simulated); None when one of
+        them leaves the tcp further than `reach_tol` from its pose."""
         site = env.data.site("robot/tcp")
         p0, r0 = site.xpos.copy(), site.xmat.reshape(3, 3).copy()
         p1, r1 = p0 + perturbation.offset, perturbation.rotation @ r0
         n = max(3, int(np.ceil(np.linalg.norm(perturbation.offset) / self.cfg.max_step)))
-        executed = []
+        start, path = env.joint_positions(), []
         for k in range(1, n + 1):
             t = k / n
             goal = p0 + t * (p1 - p0)
             # The gripper keeps doing what it did at the bottleneck.
-            target = env.joint_target_for_pose(goal, slerp_rotation(r0, r1, t), held_target[-1])
+            target = env.joint_target_for_pose(goal, slerp_rotation(r0, r1, t), held_target[-1], start=start)
             solved, _ = env.ik.forward(env.robot.to_sim(target))
-            if np.linalg.norm(solved - goal) > self.cfg.reach_tol:  # kinematics, not contact: the arm can't
-                raise PlanningFailed("perturbed pose unreachable")
-            env.step(target)
-            executed.append(target)
-        return executed
+            if np.linalg.norm(solved - goal) > self.cfg.reach_tol:
+                return None
+            path.append(target)
+            start = target
+        return path
 
     def _recorded(self, env, joint_target: np.ndarray) -> np.ndarray:
         """A joint target in the dataset's action space (ee datasets: the tcp pose it commands)."""
@@ -264,11 +286,13 @@ class AugmentProducer:
         )
 
     @staticmethod
-    def _episode(frames, ok, seed, ep, b, perturbation, reason) -> Episode:
+    def _episode(frames, ok, seed, ep, b, drawn: tuple[Perturbation, int], reason) -> Episode:
+        perturbation, draws = drawn
         meta = {
             "source_episode": int(ep),
             "bottleneck_frame": int(b),
             "perturbation_m": float(np.linalg.norm(perturbation.offset)),
+            "perturbation_draws": draws,
         }
         if not ok:
             meta["failure_reason"] = reason
