@@ -9,6 +9,7 @@ from lerobot_juicer.datagen.recording.episode import PlanningFailed
 from lerobot_juicer.datagen.recording.recorder import record_episode
 from lerobot_juicer.envs.env import JuicerEnv
 from lerobot_juicer.envs.robot_catalog import ROBOTS
+from lerobot_juicer.testing.assembly_states import put_at_assembled_pose
 from lerobot_juicer.transforms import pose_distance
 
 
@@ -176,11 +177,12 @@ def test_the_expert_plans_with_the_arm_the_env_simulates(tmp_path):
         assert pose_distance(reached(builtin.reach(target, [home[:-1]])), target)[0] > 0.01
 
 
-# Every robot built on every task with an expert, no retries, at most one miss: seeds 0-4 (the 80 %
-# target) where an episode takes seconds, seeds 0-2 on one_leg, whose 5-DoF episodes take a CPU minute
-# each. The rates over more seeds are benchmarks/bench_experts.py's.
-CELLS = [(robot, task) for task in EXPERTS for robot in ROBOTS]
+# Every robot on peg_in_hole and one_leg, no retries, at most one miss: seeds 0-4 (the 80 % target) where
+# an episode takes seconds, seeds 0-2 on one_leg, whose 5-DoF episodes take a CPU minute each; square_table,
+# four one_leg episodes in a row, only in the sequence test below. The rates over more seeds are
+# benchmarks/bench_experts.py's.
 SEEDS = {"peg_in_hole": 5, "one_leg": 3}
+CELLS = [(robot, task) for task in SEEDS for robot in ROBOTS]
 
 
 @pytest.mark.slow
@@ -199,3 +201,40 @@ def test_expert_success_rate_per_robot_and_task(robot, task):
         except PlanningFailed:
             wins.append(False)
     assert wins.count(False) <= 1, f"{task}/{robot}: {wins}"
+
+
+def _assemble_all_but(env: JuicerEnv, child: str | None = None) -> None:
+    for assembly in env.task_impl.assemblies:
+        if assembly.child != child:
+            put_at_assembled_pose(env, assembly)
+
+
+def test_a_sequence_with_every_assembly_done_has_nothing_to_plan():
+    env = JuicerEnv(task="square_table", robot="so100", obs_type="state")
+    env.reset(seed=0)
+    _assemble_all_but(env)
+    assert env.info()["is_success"]
+    with pytest.raises(PlanningFailed, match="every assembly of the task is already done"):
+        make_expert("square_table").reset(env, np.random.default_rng(0))
+
+
+@pytest.mark.slow
+def test_the_square_table_expert_skips_the_legs_already_in_and_inserts_the_one_left():
+    """Legs 1, 3 and 4 stood in their sockets first: the expert skips leg 1, inserts leg 2 past the
+    standing legs, and then has nothing left to do (Panda: the SO arms do not yet reach every socket)."""
+    env = JuicerEnv(task="square_table", robot="panda", obs_type="state", terminate_on_success=False)
+    obs, _ = env.reset(seed=0)
+    _assemble_all_but(env, "leg_2")
+    assert env.info()["parts_assembled"] == 3
+    expert = make_expert("square_table")
+    expert.reset(env, np.random.default_rng(0))
+    for _ in range(int(env.task_impl.episode_seconds * 30)):
+        action = expert.act(obs)
+        if action is None:
+            break
+        obs, _, _, _, info = env.step(action)
+    for _ in range(15):
+        obs, _, _, _, info = env.step(obs["agent_pos"])
+    assert info["is_success"], env.task_impl.unmet(env)
+    assert expert._experts[0].planning_time == 0.0  # leg 1's expert was never started
+    assert expert._experts[1].planning_time > 0.0

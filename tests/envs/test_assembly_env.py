@@ -13,6 +13,7 @@ from lerobot_juicer.envs.robot_catalog import ROBOTS
 from lerobot_juicer.envs.tasks import TASKS, get_task_class, tasks_of
 from lerobot_juicer.envs.tasks.base import PART_PREFIX
 from lerobot_juicer.envs.tasks.tabletop import domains
+from lerobot_juicer.testing.assembly_states import put_at_assembled_pose
 
 SMALL = (64, 64)
 
@@ -123,49 +124,36 @@ def test_seeded_resets_reproduce_and_differ_across_seeds():
     assert not np.allclose(a, c)
 
 
-def _put_at_assembled_pose(env, assembly, offset=(0, 0, 0), rot_about_x_deg=0.0):
-    parent_pos, parent_quat = env.part_poses()[assembly.parent]
-    rel = np.zeros(3)
-    mujoco.mju_rotVecQuat(rel, np.asarray(assembly.rel_pos) + offset, parent_quat)
-    quat = np.zeros(4)
-    mujoco.mju_mulQuat(quat, parent_quat, np.asarray(assembly.rel_quat, float))
-    half = np.deg2rad(rot_about_x_deg) / 2
-    tilted = np.zeros(4)
-    mujoco.mju_mulQuat(tilted, quat, np.array([np.cos(half), np.sin(half), 0, 0]))
-    adr = env.model.joint(PART_PREFIX + assembly.child).qposadr[0]
-    env.data.qpos[adr : adr + 3] = parent_pos + rel
-    env.data.qpos[adr + 3 : adr + 7] = tilted
-    mujoco.mj_forward(env.model, env.data)
-    return env.info()
-
-
 @pytest.mark.parametrize("task", tasks_of("assembly"))
 def test_success_detector_true_when_assembled_false_when_displaced_or_rotated(task):
+    """Every other assembly in place first: the task is solved exactly when the first one is too."""
     env = make(task, obs_type="state")
     env.reset(seed=0)
-    assembly = env.task_impl.assemblies[0]
-    assert _put_at_assembled_pose(env, assembly)["is_success"]
-    assert _put_at_assembled_pose(env, assembly)["parts_assembled"] == 1
-    assert _put_at_assembled_pose(env, assembly, offset=(0.004, 0, 0))["is_success"]  # within 5 mm
+    assembly, *others = env.task_impl.assemblies
+    for other in others:
+        assert not put_at_assembled_pose(env, other)["is_success"]
+    assert put_at_assembled_pose(env, assembly)["is_success"]
+    assert put_at_assembled_pose(env, assembly)["parts_assembled"] == 1 + len(others)
+    assert put_at_assembled_pose(env, assembly, offset=(0.004, 0, 0))["is_success"]  # within 5 mm
     for offset in [(0.01, 0, 0), (0, 0.01, 0), (0, 0, 0.01)]:
-        assert not _put_at_assembled_pose(env, assembly, offset=offset)["is_success"], offset
-    assert not _put_at_assembled_pose(env, assembly, rot_about_x_deg=30)["is_success"]
-    assert _put_at_assembled_pose(env, assembly, rot_about_x_deg=10)["is_success"]  # cos 10° > 0.94
+        assert not put_at_assembled_pose(env, assembly, offset=offset)["is_success"], offset
+    assert not put_at_assembled_pose(env, assembly, rot_about_x_deg=30)["is_success"]
+    assert put_at_assembled_pose(env, assembly, rot_about_x_deg=10)["is_success"]  # cos 10° > 0.94
 
 
 def test_unmet_names_the_failing_condition_with_its_measure():
     env = make(obs_type="state")
     env.reset(seed=0)
     assembly = env.task_impl.assemblies[0]
-    _put_at_assembled_pose(env, assembly)
+    put_at_assembled_pose(env, assembly)
     assert env.task_impl.unmet(env) == []
-    _put_at_assembled_pose(env, assembly, offset=(0.03, 0.04, 0))
+    put_at_assembled_pose(env, assembly, offset=(0.03, 0.04, 0))
     assert env.task_impl.unmet(env) == [
         "peg not in place on hole_block: 5.0 cm from its assembled position (tolerance 5 mm per axis)"
     ]
-    _put_at_assembled_pose(env, assembly, rot_about_x_deg=30)
+    put_at_assembled_pose(env, assembly, rot_about_x_deg=30)
     assert env.task_impl.unmet(env)[0].startswith("peg in place on hole_block but turned 30 deg")
-    _put_at_assembled_pose(env, assembly)
+    put_at_assembled_pose(env, assembly)
     _close_jaws_on_the_peg(env)
     assert env.task_impl.unmet(env) == [
         "peg in place on hole_block but still touched by the robot (not released)"
@@ -193,7 +181,7 @@ def test_a_part_in_place_counts_only_once_released_and_at_rest():
     env.reset(seed=0)
     assembly = env.task_impl.assemblies[0]
     home = env.data.qpos[env._qadr].copy()
-    assert _put_at_assembled_pose(env, assembly)["is_success"]  # in place, the hand far away, still
+    assert put_at_assembled_pose(env, assembly)["is_success"]  # in place, the hand far away, still
 
     _close_jaws_on_the_peg(env)
     assert in_place(env.model, env.data, assembly) and at_rest(env.model, env.data, assembly)
@@ -220,7 +208,7 @@ def test_a_part_in_place_counts_only_once_released_and_at_rest():
 def test_assembled_peg_stays_assembled_under_physics():
     env = make("peg_in_hole", obs_type="state")
     obs, _ = env.reset(seed=0)
-    _put_at_assembled_pose(env, env.task_impl.assemblies[0])
+    put_at_assembled_pose(env, env.task_impl.assemblies[0])
     for _ in range(30):
         obs, _, terminated, _, info = env.step(obs["agent_pos"])
     assert info["is_success"] and terminated

@@ -84,6 +84,7 @@ class AutoAnnotationConfig:
 AUTO_ANNOTATION: dict[str, AutoAnnotationConfig] = {
     "peg_in_hole": AutoAnnotationConfig(),
     "one_leg": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04),
+    "square_table": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04),
 }
 
 

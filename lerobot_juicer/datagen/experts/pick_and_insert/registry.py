@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from lerobot_juicer.datagen.experts.pick_and_insert.expert import PickAndInsertExpert
+from lerobot_juicer.datagen.experts.pick_and_insert.sequence import AssemblySequenceExpert
 from lerobot_juicer.datagen.experts.pick_and_insert.workspace import ExpertConfig
 from lerobot_juicer.datagen.experts.primitives.grasp import GraspConfig
 from lerobot_juicer.datagen.experts.primitives.placement import PlacementConfig
@@ -36,19 +37,19 @@ register_expert("peg_in_hole", ExpertConfig(grasp=GraspConfig(depth=(0.1, 0.25),
 )
 # The lying leg: contacts at its axis height (deep), across the diameter; little approach tilt so the
 # fingers straddle it from above; low so the fingertips stay clear of the table.
-register_expert(
-    "one_leg",
-    ExpertConfig(
-        grasp=GraspConfig(depth=(0.42, 0.5), max_tilt=np.deg2rad(45.0), n_points=2500),
-        # Released with its foot inside the socket ring: the small arms cannot hold a leg upright low enough
-        # to push it all the way down.
-        placement=PlacementConfig(release_height=0.008),
-        # Re-aimed with its foot just above the socket's rim: the leg turns a few degrees more in the jaws
-        # on the way down from the pre-place pose, enough to land on the rim.
-        reaim_heights=(0.01,),
-        max_grasps=40,
-    ),
-)(PickAndInsertExpert)
+ONE_LEG = ExpertConfig(
+    grasp=GraspConfig(depth=(0.42, 0.5), max_tilt=np.deg2rad(45.0), n_points=2500),
+    # Released with its foot inside the socket ring: the small arms cannot hold a leg upright low enough
+    # to push it all the way down.
+    placement=PlacementConfig(release_height=0.008),
+    # Re-aimed with its foot just above the socket's rim: the leg turns a few degrees more in the jaws
+    # on the way down from the pre-place pose, enough to land on the rim.
+    reaim_heights=(0.01,),
+    max_grasps=40,
+)
+register_expert("one_leg", ONE_LEG)(PickAndInsertExpert)
+# The same legs, one after another.
+register_expert("square_table", ONE_LEG)(AssemblySequenceExpert)
 
 
 def make_expert(task: str, noise: float = 0.0, **overrides: Any) -> Expert:

@@ -1,0 +1,83 @@
+"""`AssemblySequenceExpert`: a task's assemblies one after another, each by a `PickAndInsertExpert`
+planned from the scene as the one before left it.
+
+`reset` plans the first assembly not yet done (an infeasible initial state still raises `PlanningFailed`
+before a frame is recorded); each later one is planned when the previous expert is done, with the parts
+already assembled as obstacles, and skipped if it is already done (a scene reset to a state midway, as
+augmentation and collect-and-infer do). An assembly whose plan fails then ends the episode there: the
+runner records what was done and the task's check says it is not solved.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from lerobot_juicer.datagen.experts.pick_and_insert.expert import PickAndInsertExpert
+from lerobot_juicer.datagen.recording.episode import PlanningFailed
+
+if TYPE_CHECKING:
+    from lerobot_juicer.datagen.experts.pick_and_insert.workspace import ExpertConfig
+    from lerobot_juicer.envs.env import JuicerEnv
+
+logger = logging.getLogger(__name__)
+
+
+class AssemblySequenceExpert:
+    """Every assembly of the task in its listed order (the `Expert` protocol)."""
+
+    def __init__(self, config: ExpertConfig):
+        self.config = config
+        self._experts: list[PickAndInsertExpert] = []  # one per assembly, kept across episodes (their tools)
+        self._current = 0
+        self._env: JuicerEnv | None = None
+        self._rng: np.random.Generator | None = None
+
+    @property
+    def planning_time(self) -> float:
+        """s spent planning in the last episode, every assembly's expert together."""
+        return sum(e.planning_time for e in self._experts[: self._current + 1])
+
+    def reset(self, env: JuicerEnv, rng: np.random.Generator) -> None:
+        n = len(env.task_impl.assemblies)
+        if len(self._experts) != n:
+            self._experts = [PickAndInsertExpert(replace(self.config, assembly=i)) for i in range(n)]
+        for expert in self._experts:
+            expert.planning_time = 0.0
+        self._env, self._rng, self._current = env, rng, -1
+        if not self._start_next():
+            raise PlanningFailed("every assembly of the task is already done")
+
+    def act(self, observation: dict[str, Any]) -> np.ndarray | None:
+        while True:
+            action = self._experts[self._current].act(observation)
+            if action is not None:
+                return action
+            try:
+                if not self._start_next():
+                    return None
+            except PlanningFailed as err:
+                logger.info(
+                    "%s: assembly %d of %d not planned, episode ends: %s",
+                    self._env.task,
+                    self._current + 1,
+                    len(self._experts),
+                    err,
+                )
+                return None
+
+    def _start_next(self) -> bool:
+        """Plan the next assembly not done yet; False when there is none."""
+        env = self._env
+        done = env.task_impl.assembled(env.model, env.data, env.robot_geoms)
+        self._current += 1
+        while self._current < len(self._experts) and done[self._current]:
+            self._current += 1
+        if self._current == len(self._experts):
+            self._current -= 1
+            return False
+        self._experts[self._current].reset(env, self._rng)
+        return True
