@@ -152,7 +152,7 @@ def bench_screw_cost(steps: int, rounds: int) -> dict[str, list[float]]:
     """Seconds of thread CPU time per state-only one_leg step on SO-100, one entry per round, for the
     scene without threads, with threads and the leg lying free, and with the leg caught by the thread."""
     from lerobot_juicer.envs.env import JuicerEnv
-    from lerobot_juicer.testing.one_leg_states import simulate, stand_leg_over_socket
+    from lerobot_juicer.testing.legged_table_states import simulate, stand_leg_over_socket
 
     plain = JuicerEnv(task="one_leg", robot="so100", obs_type="state")
     threaded = JuicerEnv(task="one_leg", robot="so100", obs_type="state", task_options={"screw": True})

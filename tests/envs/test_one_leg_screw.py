@@ -1,12 +1,13 @@
 """`one_leg` with `--env.screw=true`: the leg stood in the socket is caught by the thread, goes in only as
-it is turned, and is assembled once seated and at rest; without the flag it drops straight in."""
+it is turned, and is assembled once seated and at rest; without the flag it drops straight in. A
+square_table leg is caught by its own socket's thread."""
 
 import numpy as np
 import pytest
 
 from lerobot_juicer.envs.env import JuicerEnv
 from lerobot_juicer.envs.tasks.one_leg import SOCKET_HEIGHT
-from lerobot_juicer.testing.one_leg_states import simulate, stand_leg_over_socket
+from lerobot_juicer.testing.legged_table_states import simulate, stand_leg_over_socket
 
 
 def _assembled(env: JuicerEnv) -> int:
@@ -68,3 +69,19 @@ def test_without_the_flag_the_leg_drops_straight_in():
 def test_a_task_without_threads_names_the_ones_with_them():
     with pytest.raises(ValueError, match="peg_in_hole.* has no screw threads.*tasks with threads: one_leg"):
         JuicerEnv(task="peg_in_hole", obs_type="state", task_options={"screw": True})
+
+
+def test_each_square_table_leg_is_caught_by_its_own_socket_and_screws_home():
+    env = JuicerEnv(task="square_table", robot="so100", obs_type="state", task_options={"screw": True})
+    env.reset(seed=0)
+    threads = env.task_impl.threads
+    assert len(threads.threads) == 8  # a thread per leg end and socket
+    stand_leg_over_socket(env, leg="leg_3")
+    simulate(env, 0.3, leg="leg_3")
+    [caught] = [t.name for t, on in zip(threads.threads, threads.engaged(env.data), strict=True) if on]
+    assert caught.startswith("socket_leg_3_")
+    simulate(env, 4.0, torque=-0.05, leg="leg_3")
+    simulate(env, 1.0, leg="leg_3")
+    assert _assembled(env) == 1
+    assert env.task_impl.unmet(env)[0].startswith("leg_1 not in place")
+    env.close()
