@@ -130,6 +130,13 @@ def bench_noslip(steps: int, rounds: int, task: str, robot: str) -> dict[int, li
     return rates
 
 
+def print_table(header: str, rows: list[str]) -> None:
+    print(header)
+    print("-" * len(header))
+    for row in rows:
+        print(row)
+
+
 def report_noslip(args) -> None:
     rates = bench_noslip(args.steps, args.rounds, args.task, args.robot)
     medians = {iterations: statistics.median(r) for iterations, r in rates.items()}
@@ -138,13 +145,12 @@ def report_noslip(args) -> None:
         f"{args.task} on {args.robot}, obs_type=state (no rendering), control at 30 fps; "
         f"median of {args.rounds} alternating rounds of {args.steps} steps"
     )
-    header = f"{'noslip_iterations':>17} | {'steps/s':>8} | {'rounds (steps/s)':<30} | ratio"
-    print(header)
-    print("-" * len(header))
+    rows = []
     for iterations, median in medians.items():
         runs = " ".join(f"{r:.0f}" for r in rates[iterations])
         label = f"{iterations} (scene)" if iterations == scene else "0 (off)"
-        print(f"{label:>17} | {median:>8.1f} | {runs:<30} | {median / off:.3f} of off")
+        rows.append(f"{label:>17} | {median:>8.1f} | {runs:<30} | {median / off:.3f} of off")
+    print_table(f"{'noslip_iterations':>17} | {'steps/s':>8} | {'rounds (steps/s)':<30} | ratio", rows)
     print(f"the no-slip pass costs {1 - medians[scene] / off:.1%} of the step rate without it")
 
 
@@ -194,12 +200,12 @@ def report_screw_cost(args) -> None:
         f"one_leg on so100, obs_type=state (no rendering), control at 30 fps; thread CPU time, "
         f"median of {args.rounds} alternating rounds of {args.steps} steps"
     )
-    header = f"{'scene':<20} | {'ms/step':>8} | {'rounds (ms)':<34} | vs no threads"
-    print(header)
-    print("-" * len(header))
-    for name, median in medians.items():
-        runs = " ".join(f"{1e3 * s:.2f}" for s in seconds[name])
-        print(f"{name:<20} | {1e3 * median:>8.2f} | {runs:<34} | {median / base - 1:+.1%}")
+    rows = [
+        f"{name:<20} | {1e3 * median:>8.2f} | {' '.join(f'{1e3 * s:.2f}' for s in seconds[name]):<34} |"
+        f" {median / base - 1:+.1%}"
+        for name, median in medians.items()
+    ]
+    print_table(f"{'scene':<20} | {'ms/step':>8} | {'rounds (ms)':<34} | vs no threads", rows)
 
 
 def bench_state_api(steps: int, rounds: int, task: str, robot: str) -> dict[str, float | str]:
