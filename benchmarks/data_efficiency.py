@@ -16,6 +16,10 @@ naming the field, a file whose settings differ; a cell stopped midway resumes fr
 under `--output_dir`, whose name carries a digest of the settings. `--report` reads the JSON files alone
 and writes `table.md` and `table.png` next to them: mean, min and max success over seeds and a 95 %
 Wilson interval on the pooled successes of each condition.
+
+Training and evaluation run with `--threads` CPU threads per process (`OMP_NUM_THREADS`, 1 by default), so
+that a cell keeps its pace beside other work: torch's threads wait for each other at every operation, and
+one of them waiting for a core another process holds stalls them all (README: Data efficiency).
 """
 
 from __future__ import annotations
@@ -481,6 +485,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--results_dir", type=Path, default=RESULTS_DIR)
     parser.add_argument("--output_dir", type=Path, default=Path("outputs/data_efficiency"))
     parser.add_argument("--commit", action="store_true", help="git-commit each finished cell's file")
+    parser.add_argument("--threads", type=int, default=1, help="CPU threads per training/evaluation process")
     for key in SIZE_FLAGS:  # debugging only: shrink every cell (recorded in its settings and command)
         parser.add_argument(f"--{key}", type=int, help=argparse.SUPPRESS)
     return parser.parse_args(argv)
@@ -497,6 +502,7 @@ def main(argv: list[str] | None = None) -> None:
         return
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     logging.getLogger("lerobot").setLevel(logging.WARNING)
+    os.environ["OMP_NUM_THREADS"] = str(args.threads)  # read by the lerobot-train/-eval children's torch
     shrink = {k: getattr(args, k) for k in SIZE_FLAGS if getattr(args, k) is not None}
     try:  # every planned cell is checked before the first one runs
         cells = [
