@@ -183,12 +183,12 @@ def test_each_scene_ends_with_its_verdict_solved_or_the_unmet_condition(tmp_path
     import json
     import logging
 
-    from tests.envs.test_assembly_env import _put_at_assembled_pose
+    from lerobot_juicer.testing.assembly_states import put_at_assembled_pose
 
     log = tmp_path / "states.npz"
     robot = _robot(tmp_path, cameras=[], state_log=log)
     robot.connect()
-    _put_at_assembled_pose(robot.env, robot.env.task_impl.assemblies[0])
+    put_at_assembled_pose(robot.env, robot.env.task_impl.assemblies[0])
     robot.send_action({})
     robot.reset_scene()  # seed 1: the peg where the scene put it
     for _ in range(3):
