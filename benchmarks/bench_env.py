@@ -163,10 +163,8 @@ def bench_screw_cost(steps: int, rounds: int) -> dict[str, list[float]]:
     plain = JuicerEnv(task="one_leg", robot="so100", obs_type="state")
     threaded = JuicerEnv(task="one_leg", robot="so100", obs_type="state", task_options={"screw": True})
     # The arm holds its home pose in every scene: the reset's joint reading is the action.
-    hold = {
-        id(plain): plain.reset(seed=0)[0]["agent_pos"],
-        id(threaded): threaded.reset(seed=0)[0]["agent_pos"],
-    }
+    plain_hold = plain.reset(seed=0)[0]["agent_pos"]
+    threaded_hold = threaded.reset(seed=0)[0]["agent_pos"]
     free_state = threaded.get_state()
     stand_leg_over_socket(threaded)
     simulate(threaded, 0.5)
@@ -174,18 +172,18 @@ def bench_screw_cost(steps: int, rounds: int) -> dict[str, list[float]]:
         raise SystemExit("the leg stood in the socket was not caught by the thread: nothing to measure")
     caught_state = threaded.get_state()
     scenes = {
-        "no threads": (plain, plain.get_state()),
-        "threads, leg free": (threaded, free_state),
-        "threads, leg caught": (threaded, caught_state),
+        "no threads": (plain, plain.get_state(), plain_hold),
+        "threads, leg free": (threaded, free_state, threaded_hold),
+        "threads, leg caught": (threaded, caught_state, threaded_hold),
     }
     seconds: dict[str, list[float]] = {name: [] for name in scenes}
     for _ in range(rounds):
-        for name, (env, state) in scenes.items():
+        for name, (env, state, hold) in scenes.items():
             env.set_state(state)
-            env.step(hold[id(env)])
+            env.step(hold)
             t = time.thread_time()
             for _ in range(steps):
-                env.step(hold[id(env)])
+                env.step(hold)
             seconds[name].append((time.thread_time() - t) / steps)
     plain.close()
     threaded.close()

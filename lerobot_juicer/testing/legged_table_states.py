@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
+from lerobot_juicer.envs.naming import PART_PREFIX
 from lerobot_juicer.envs.tasks.legged_table import LEG_HALF_LENGTH, SOCKET_HEIGHT, TOP_HALF
 
 if TYPE_CHECKING:
@@ -26,14 +27,14 @@ def stand_leg_over_socket(
     the thread starts: caught pitch · angle / 2π down (None: unthreaded, not turned)."""
     task = env.task_impl
     socket = task.legs[leg][0]
-    top = env.data.body("part/tabletop")
+    top = env.data.body(PART_PREFIX + "tabletop")
     mouth = top.xpos + top.xmat.reshape(3, 3) @ np.array([*socket, TOP_HALF[2] + SOCKET_HEIGHT])
     heading = 0.0
     if angle is not None:
         bore = env.data.site(f"{task.socket_name(leg)}_-z/mouth").xmat.reshape(3, 3)
         x = np.cos(angle) * bore[:, 0] + np.sin(angle) * bore[:, 1]
         heading = np.arctan2(x[1], x[0])
-    joint = env.model.joint(f"part/{leg}")
+    joint = env.model.joint(PART_PREFIX + leg)
     q, v = joint.qposadr[0], joint.dofadr[0]
     env.data.qpos[q : q + 7] = [
         *(mouth + [0, 0, lift + LEG_HALF_LENGTH]),
@@ -50,10 +51,10 @@ def simulate(
     env: JuicerEnv, seconds: float, torque: float = 0.0, push: float = 0.0, leg: str = "leg"
 ) -> None:
     """`seconds` of physics with `push` N down and `torque` N·m about the world's z on `leg`."""
-    leg = env.model.body(f"part/{leg}").id
+    body = env.model.body(PART_PREFIX + leg).id
     for _ in range(int(seconds / env.model.opt.timestep)):
-        env.data.xfrc_applied[leg] = [0, 0, -push, 0, 0, torque]
+        env.data.xfrc_applied[body] = [0, 0, -push, 0, 0, torque]
         mujoco.mj_step(env.model, env.data)
         if env.task_impl.has_dynamics:
             env.task_impl.after_substep(env)
-    env.data.xfrc_applied[leg] = 0
+    env.data.xfrc_applied[body] = 0

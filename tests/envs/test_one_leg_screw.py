@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lerobot_juicer.envs.env import JuicerEnv
-from lerobot_juicer.envs.tasks.one_leg import SOCKET_HEIGHT
+from lerobot_juicer.envs.tasks.legged_table import SOCKET_HEIGHT
 from lerobot_juicer.testing.legged_table_states import simulate, stand_leg_over_socket
 
 

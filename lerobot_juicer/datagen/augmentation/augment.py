@@ -201,6 +201,12 @@ class AugmentProducer:
         perturbation, path, draws = self._reachable_perturbation(
             env, np.random.default_rng(seed), held_target
         )
+        meta = {
+            "source_episode": int(ep),
+            "bottleneck_frame": int(b),
+            "perturbation_m": float(np.linalg.norm(perturbation.offset)),
+            "perturbation_draws": draws,
+        }
         for target in path:
             env.step(target)
         obs = env._observation()
@@ -220,7 +226,7 @@ class AugmentProducer:
             if i == check_at:
                 ok, reason = parts_match(env, states[check], self.cfg)
                 if not ok:
-                    return self._episode(frames, False, seed, ep, b, (perturbation, draws), reason)
+                    return self._episode(frames, False, seed, meta, reason)
             frames.append(
                 Frame(
                     obs,
@@ -232,11 +238,9 @@ class AugmentProducer:
             )
             obs, _, _, _, info = env.step(joint_target)
             if "failure_reason" in info:
-                return self._episode(frames, False, seed, ep, b, (perturbation, draws), "simulation unstable")
+                return self._episode(frames, False, seed, meta, "simulation unstable")
         ok, reason = parts_match(env, states[-1], self.cfg)
-        return self._episode(
-            frames, ok, seed, ep, b, (perturbation, draws), reason and f"{reason} at the end"
-        )
+        return self._episode(frames, ok, seed, meta, reason and f"{reason} at the end")
 
     def _reachable_perturbation(
         self, env, rng: np.random.Generator, held_target: np.ndarray
@@ -286,16 +290,9 @@ class AugmentProducer:
         )
 
     @staticmethod
-    def _episode(frames, ok, seed, ep, b, drawn: tuple[Perturbation, int], reason) -> Episode:
-        perturbation, draws = drawn
-        meta = {
-            "source_episode": int(ep),
-            "bottleneck_frame": int(b),
-            "perturbation_m": float(np.linalg.norm(perturbation.offset)),
-            "perturbation_draws": draws,
-        }
+    def _episode(frames, ok, seed, meta: dict, reason) -> Episode:
         if not ok:
-            meta["failure_reason"] = reason
+            meta = {**meta, "failure_reason": reason}
         return Episode(frames=frames, success=ok, source=Source.AUGMENTED, seed=seed, metadata=meta)
 
 

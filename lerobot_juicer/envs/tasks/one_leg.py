@@ -4,9 +4,7 @@
 from __future__ import annotations
 
 from lerobot_juicer.envs.tasks.base import register_task
-from lerobot_juicer.envs.tasks.legged_table import LEG_HALF_LENGTH, SOCKET_HEIGHT, TOP_HALF, LeggedTable
-
-__all__ = ["LEG_HALF_LENGTH", "SOCKET_AT", "SOCKET_HEIGHT", "TOP_HALF", "OneLeg"]
+from lerobot_juicer.envs.tasks.legged_table import LeggedTable
 
 SOCKET_AT = (0.022, 0.022)  # socket centre on the tabletop, from its centre
 

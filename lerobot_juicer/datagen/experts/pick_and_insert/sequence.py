@@ -39,7 +39,7 @@ class AssemblySequenceExpert:
     @property
     def planning_time(self) -> float:
         """s spent planning in the last episode, every assembly's expert together."""
-        return sum(e.planning_time for e in self._experts[: self._current + 1])
+        return sum(e.planning_time for e in self._experts)  # reset zeroes every one
 
     def reset(self, env: JuicerEnv, rng: np.random.Generator) -> None:
         n = len(env.task_impl.assemblies)
@@ -73,11 +73,9 @@ class AssemblySequenceExpert:
         """Plan the next assembly not done yet; False when there is none."""
         env = self._env
         done = env.task_impl.assembled(env.model, env.data, env.robot_geoms)
-        self._current += 1
-        while self._current < len(self._experts) and done[self._current]:
-            self._current += 1
-        if self._current == len(self._experts):
-            self._current -= 1
+        left = [i for i in range(self._current + 1, len(self._experts)) if not done[i]]
+        if not left:
             return False
+        self._current = left[0]
         self._experts[self._current].reset(env, self._rng)
         return True
