@@ -89,20 +89,18 @@ def inline(env_cfg, producer, episodes: int, seed: int, tmp: Path) -> tuple[floa
 def on_ray(env_cfg, producer, nodes: int, episodes: int, seed: int, tmp: Path) -> tuple[float, int]:
     """Wall seconds of `generate` for `episodes` episodes on a fresh cluster of `nodes` one-CPU nodes."""
     import ray
-    from ray.cluster_utils import Cluster
 
-    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
-    for _ in range(nodes - 1):
-        cluster.add_node(num_cpus=1)
-    try:
-        ray.init(address=cluster.address, log_to_driver=False)  # kept across both runs: warm workers
-        _generate(env_cfg, producer, _gen(tmp / f"warm{nodes}", nodes, cluster.address, seed + 50_000))
-        start = time.perf_counter()
-        report = _generate(env_cfg, producer, _gen(tmp / f"ray{nodes}", episodes, cluster.address, seed))
-        seconds = time.perf_counter() - start
-    finally:
-        ray.shutdown()
-        cluster.shutdown()
+    from lerobot_juicer.testing.ray_local import local_cluster
+
+    with local_cluster(nodes) as cluster:
+        try:
+            ray.init(address=cluster.address, log_to_driver=False)  # kept across both runs: warm workers
+            _generate(env_cfg, producer, _gen(tmp / f"warm{nodes}", nodes, cluster.address, seed + 50_000))
+            start = time.perf_counter()
+            report = _generate(env_cfg, producer, _gen(tmp / f"ray{nodes}", episodes, cluster.address, seed))
+            seconds = time.perf_counter() - start
+        finally:
+            ray.shutdown()
     return seconds, report.successes
 
 

@@ -19,6 +19,7 @@ from lerobot_juicer.datagen.demos import run as run_demos
 from lerobot_juicer.datagen.recording.producers import ExpertProducer
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
 from lerobot_juicer.testing.doubles import NodeTaggedProducer
+from lerobot_juicer.testing.ray_local import LOOPBACK, add_node, local_cluster
 
 ENV = JuicerAssemblyEnvConfig(task="peg_in_hole", robot="so100", obs_type="state")
 EPISODES = 4
@@ -89,15 +90,9 @@ def test_ray_flags_are_checked():
 
 @pytest.fixture(scope="module")
 def cluster():
-    """A head node and a worker node on this machine, one CPU each; shut down after the module."""
-    from ray.cluster_utils import Cluster
-
-    c = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
-    c.add_node(num_cpus=1)
-    try:
+    """A head node and a worker node on 127.0.0.1, one CPU each; shut down after the module."""
+    with local_cluster(nodes=2) as c:
         yield c
-    finally:
-        c.shutdown()
 
 
 @pytest.fixture(scope="module")
@@ -114,6 +109,8 @@ def test_a_two_node_cluster_writes_the_same_dataset_as_local_workers(cluster, re
     started = tmp_path / "started"
     started.mkdir()
     root = tmp_path / "ds"
+    assert cluster.address.startswith(f"{LOOPBACK}:")
+    assert {n.node_ip_address for n in cluster.list_all_nodes()} == {LOOPBACK}
     report = _generate(_gen(root, cluster.address), _producer(started_dir=str(started), pause_s=1.0))
     assert report.episodes_written == EPISODES and report.attempts == EPISODES
     _assert_same(reference, _episodes(root))
@@ -183,4 +180,4 @@ def test_a_worker_node_killed_mid_episode_loses_and_duplicates_nothing(cluster, 
     restarts = [m.name for m in started.iterdir() if m.name.startswith(f"{killed['index']}-")]
     assert len(restarts) == 2, restarts
     assert not ray.is_initialized()  # the generator disconnected the connection it made
-    cluster.add_node(num_cpus=1)  # for any later test of the module
+    add_node(cluster)  # for any later test of the module
