@@ -17,6 +17,7 @@ DOMAIN_RANDOMIZATION = "domain_randomization"
 EXPLORE_GRASP = "explore_grasp"  # grasp candidates and pre-grasp distances of exploration skills
 EXPLORE_PLACE = "explore_place"  # placement points, heights, yaws and pre-place distances
 EXPLORE_MOTION = "explore_motion"  # motion-planner seeds and press orientations
+POLICY_SAMPLING = "policy_sampling"  # a policy's own noise (diffusion's) during a batch of rollouts
 
 
 def purpose_seed(seed: int, purpose: str) -> np.random.SeedSequence:
@@ -29,3 +30,8 @@ def purpose_seed(seed: int, purpose: str) -> np.random.SeedSequence:
 def purpose_rng(seed: int, purpose: str) -> np.random.Generator:
     """A generator for `purpose` alone, the same for the same `(seed, purpose)` in every process."""
     return np.random.Generator(np.random.PCG64(purpose_seed(seed, purpose)))
+
+
+def purpose_torch_seed(seed: int, purpose: str) -> int:
+    """An integer for `torch.manual_seed`, the same for the same `(seed, purpose)` in every process."""
+    return int(purpose_seed(seed, purpose).generate_state(1, np.uint64)[0] >> np.uint64(1))

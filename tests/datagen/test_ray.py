@@ -2,7 +2,9 @@
 CPU per node), the same dataset as without Ray for the same seed, a worker node killed mid-run with nothing
 lost or duplicated, and the bad inputs (no cluster there, a node without a package) as one-line errors."""
 
+import os
 import socket
+import subprocess
 import sys
 import textwrap
 import threading
@@ -47,10 +49,10 @@ def _generate(gen: GenerationConfig, producer):
     )
 
 
-def _episodes(root: Path) -> list[dict[str, np.ndarray]]:
+def _episodes(root: Path, repo_id: str = "test/ray") -> list[dict[str, np.ndarray]]:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    table = LeRobotDataset("test/ray", root=root).hf_dataset.with_format("numpy")
+    table = LeRobotDataset(repo_id, root=root).hf_dataset.with_format("numpy")
     index = np.asarray(table["episode_index"])
     columns = {k: np.stack(list(table[k])) for k in ("action", "sim_state")}
     return [{k: v[index == e] for k, v in columns.items()} for e in sorted(set(index.tolist()))]
@@ -181,3 +183,51 @@ def test_a_worker_node_killed_mid_episode_loses_and_duplicates_nothing(cluster, 
     assert len(restarts) == 2, restarts
     assert not ray.is_initialized()  # the generator disconnected the connection it made
     add_node(cluster)  # for any later test of the module
+
+
+# ------------------------------------------------ the other generators, by their command lines
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _cli(script: str, *args: str) -> None:
+    """Run `juicer-<script>` in a fresh process (the cluster's loopback setting reaches it by env)."""
+    env = {**os.environ, "PYTHONPATH": str(REPO), "MUJOCO_GL": "egl", "HF_HUB_OFFLINE": "1"}
+    command = [sys.executable, "-m", f"lerobot_juicer.scripts.juicer_{script}", *args]
+    run = subprocess.run(command, cwd=REPO, env=env, capture_output=True, text=True, timeout=900)
+    assert run.returncode == 0, run.stderr[-3000:]
+
+
+def _same_with_and_without_ray(cluster, tmp_path, script: str, repo_id: str, args: list[str]) -> None:
+    for name, extra in (("local", []), ("ray", [f"--ray.address={cluster.address}"])):
+        _cli(script, *args, f"--dataset.repo_id={repo_id}", f"--dataset.root={tmp_path / name}", *extra)
+    local, on_ray = _episodes(tmp_path / "local", repo_id), _episodes(tmp_path / "ray", repo_id)
+    assert len(local) == 2
+    _assert_same(local, on_ray)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1500)
+def test_juicer_augment_on_the_cluster_writes_what_it_writes_locally(cluster, annotated_peg_demos, tmp_path):
+    args = [f"--input.root={annotated_peg_demos}", "--dataset.num_episodes=2", "--seed=3", "--max_attempts=1"]
+    args += ["--keep_failures=true"]
+    _same_with_and_without_ray(cluster, tmp_path, "augment", "local/augmented", args)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1500)
+def test_juicer_harvest_on_the_cluster_writes_what_it_writes_locally(cluster, tmp_path):
+    from lerobot_juicer.testing.policies import save_tiny_diffusion_policy
+
+    save_tiny_diffusion_policy(tmp_path / "policy", ENV)
+    args = [f"--policy.path={tmp_path / 'policy'}", "--env.task=peg_in_hole", "--env.robot=so100"]
+    args += ["--env.obs_type=state", "--env.episode_seconds=1.0", "--batch_size=1"]
+    args += ["--dataset.num_episodes=2", "--seed=5", "--keep_failures=true"]
+    _same_with_and_without_ray(cluster, tmp_path, "harvest", "local/rollouts", args)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1500)
+def test_juicer_explore_on_the_cluster_writes_what_it_writes_locally(cluster, tmp_path):
+    args = ["--env.task=balance", "--env.robot=panda", "--env.obs_type=state", "--dataset.num_episodes=2"]
+    args += ["--max_attempts=1", "--keep_failures=true", "--seed=2"]
+    _same_with_and_without_ray(cluster, tmp_path, "explore", "local/explored", args)

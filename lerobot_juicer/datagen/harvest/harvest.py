@@ -27,6 +27,7 @@ from lerobot_juicer.datagen.dataset.writer import WorkDir
 from lerobot_juicer.datagen.harvest.rollout import Processors, RolloutBatch, run_batch
 from lerobot_juicer.datagen.recording.episode import Episode, Frame, Source
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
+from lerobot_juicer.seeding import POLICY_SAMPLING, purpose_torch_seed
 
 logger = logging.getLogger(__name__)
 
@@ -146,6 +147,9 @@ class HarvestProducer:
         if self.spill_dir is not None:
             self.spill_dir.mkdir(parents=True, exist_ok=True)
         processors = Processors(pre, post, env_pre, env_post)
+        # The policy's sampling noise is the batch's own, not whatever this process drew before: a
+        # seed gives the same rollouts in any process, any worker order, with or without Ray.
+        torch.manual_seed(purpose_torch_seed(seed, POLICY_SAMPLING))
         with (
             tempfile.TemporaryDirectory(prefix="rollout-frames-", dir=self.spill_dir) as tmp,
             torch.no_grad(),
