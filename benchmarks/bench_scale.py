@@ -2,7 +2,7 @@
 episode, and a projection from the measured per-episode cost of the hours to generate 500 successes per
 task on 256 cores.
 
-    PYTHONPATH=. python benchmarks/bench_scale.py --episodes 4 [--steps 0] [--task peg_in_hole]
+    PYTHONPATH=. python benchmarks/bench_scale.py --episodes 32 [--steps 0] [--task peg_in_hole]
 
 What is measured (scripted SO-100 expert, state-only, the real generator runner with `--ray.address`):
 - `inline`: the episodes recorded and written one after another in this process (`generate_episodes` with
@@ -10,6 +10,8 @@ What is measured (scripted SO-100 expert, state-only, the real generator runner 
 - `ray N`: a cluster of N nodes (one CPU each) started here, the same episodes through `generate`. The
   driver connects first and warms every node up with one run, so the Ray workers' imports are not timed
   (the first episode of a Ray worker pays them once, as every local worker does).
+- `two processes`: the same episodes split between two processes without Ray, timed together after each
+  warmed up: the speedup this machine's two cores give at best, the reference for the 2-node figure.
 Ray's overhead per episode = (ray-1 wall time − inline time) / episodes. The ray-1 wall time is the whole
 `generate` call, so this includes each run's fixed costs (the node check, each Ray worker making the run's env,
 the merge and the card), spread over `--episodes`: more episodes give a smaller figure.
@@ -63,8 +65,11 @@ def _generate(env_cfg, producer, gen):
     )
 
 
-def inline(env_cfg, producer, episodes: int, seed: int, tmp: Path) -> tuple[float, int]:
-    """Seconds to record and write `episodes` episodes in this process; and how many succeeded."""
+def inline(
+    env_cfg, producer, episodes: int, seed: int, tmp: Path, indices: range | None = None, barrier=None
+) -> tuple[float, int]:
+    """Seconds to record and write `episodes` episodes (or those of `indices`) in this process; and how
+    many succeeded. With a `barrier`, the timing starts once every party has warmed up."""
     from lerobot_juicer.datagen.dataset.generate import _dataset_spec
     from lerobot_juicer.datagen.dataset.jobs import EpisodeJob, EventList, InlineWriter, generate_episodes
     from lerobot_juicer.datagen.dataset.writer import WorkDir
@@ -77,13 +82,39 @@ def inline(env_cfg, producer, episodes: int, seed: int, tmp: Path) -> tuple[floa
     env = JuicerEnv(**env_cfg.sim_kwargs())
     warm = EpisodeJob(0, [10_000], env_cfg.sim_kwargs(), producer, spec, work.root, seed, 1, True)
     generate_episodes(warm, env, work, InlineWriter(spec, work, EventList()), EventList())
-    job = EpisodeJob(0, list(range(episodes)), env_cfg.sim_kwargs(), producer, spec, work.root, seed, 1, True)
+    indices = list(indices if indices is not None else range(episodes))
+    job = EpisodeJob(0, indices, env_cfg.sim_kwargs(), producer, spec, work.root, seed, 1, True)
     events = EventList()
+    if barrier is not None:
+        barrier.wait()
     start = time.perf_counter()
     generate_episodes(job, env, work, InlineWriter(spec, work, events), events)
     seconds = time.perf_counter() - start
     env.close()
     return seconds, sum(bool(meta.get("success")) for _, _, meta in events)
+
+
+def _inline_share(task: str, steps: int, episodes: int, seed: int, tmp: str, half: int, barrier, out) -> None:
+    env_cfg, producer = _setup(task, steps)
+    share = range(half * episodes // 2, (half + 1) * episodes // 2)
+    out.put(inline(env_cfg, producer, episodes, seed, Path(tmp) / f"half{half}", share, barrier)[0])
+
+
+def two_processes(task: str, steps: int, episodes: int, seed: int, tmp: Path) -> float:
+    """Wall seconds for two processes with no Ray, started together after warming up, to record the same
+    `episodes` between them (half each): what this machine's two cores give at best."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    barrier, out = ctx.Barrier(2), ctx.Queue()
+    args = (task, steps, episodes, seed, str(tmp))
+    procs = [ctx.Process(target=_inline_share, args=(*args, half, barrier, out)) for half in (0, 1)]
+    for p in procs:
+        p.start()
+    seconds = max(out.get() for _ in procs)
+    for p in procs:
+        p.join()
+    return seconds
 
 
 def on_ray(env_cfg, producer, nodes: int, episodes: int, seed: int, tmp: Path) -> tuple[float, int]:
@@ -109,7 +140,7 @@ def main() -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--task", default="peg_in_hole")
-    parser.add_argument("--episodes", type=int, default=4)
+    parser.add_argument("--episodes", type=int, default=32)
     parser.add_argument("--steps", type=int, default=0, help="steps per episode (0: the task's limit)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
@@ -117,6 +148,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench-scale-") as tmp:
         tmp = Path(tmp)
         t_inline, ok_inline = inline(env_cfg, producer, args.episodes, args.seed, tmp)
+        t_pair = two_processes(args.task, args.steps, args.episodes, args.seed, tmp)
         t1, ok1 = on_ray(env_cfg, producer, 1, args.episodes, args.seed, tmp)
         t2, ok2 = on_ray(env_cfg, producer, 2, args.episodes, args.seed, tmp)
     n = args.episodes
@@ -132,6 +164,7 @@ def main() -> None:
         "ray1_episodes_per_s": round(n / t1, 4),
         "ray2_episodes_per_s": round(n / t2, 4),
         "speedup_2_nodes": round(speedup, 2),
+        "reference_speedup_2_processes_no_ray": round(t_inline / t_pair, 2),
         "ray_overhead_s_per_episode": round((t1 - t_inline) / n, 2),
         "ray2_successes_per_core_hour": round(ok2 / (2 * t2) * 3600, 1),
         "successes_ray1_ray2": [ok1, ok2],

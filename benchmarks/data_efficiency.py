@@ -48,6 +48,8 @@ RESULTS_DIR = REPO / "benchmarks" / "results" / "data_efficiency"
 SIZE_FLAGS = ("demos", "augment", "harvest_episodes", "train_steps", "retrain_steps")
 # Execution details that do not change what a cell measures, left out of its settings.
 NOT_SETTINGS = ("num_workers",)
+# Sizes whose None means the task's own value (its episode length), which `task_version` covers.
+TASKS_OWN = ("episode_seconds",)
 Z_95 = 1.959963984540054  # standard normal quantile of 0.975
 
 
@@ -144,7 +146,11 @@ def make_cell(
         eval_episodes=eval_episodes,
         **sizes,
     )
-    resolved = {k: v for k, v in asdict(cfg.sizes()).items() if k not in NOT_SETTINGS}
+    resolved = {
+        k: v
+        for k, v in asdict(cfg.sizes()).items()
+        if k not in NOT_SETTINGS and not (k in TASKS_OWN and v is None)
+    }
     settings = {
         "condition": condition,
         "seed": seed,

@@ -4,7 +4,7 @@ import sys
 
 import pytest
 
-from lerobot_juicer.pipeline.loop import PipelineConfig, PipelineEnvConfig, config_record
+from lerobot_juicer.pipeline.loop import PipelineConfig, PipelineEnvConfig, config_record, resume_differences
 from lerobot_juicer.pipeline.recipes import RECIPES, get_recipe
 from lerobot_juicer.pipeline.scalingup import check_text_encoder, unseen_instructions_warning
 from lerobot_juicer.policies.juicer_dp.language_juicer_dp import TextEncoderUnavailableError
@@ -67,11 +67,17 @@ def test_a_flag_of_the_other_recipe_is_refused_naming_this_ones(monkeypatch):
 
 def test_resume_records_hold_the_recipes_flags_and_no_api_key():
     juicer = config_record(PipelineConfig())
-    # The default recipe's record is what it was before recipes: older folders still resume.
+    # The default recipe's record does not name the recipe: folders from before recipes still resume.
     assert set(juicer) == {
         "env", "preset", "seed", "demos", "augment", "train_steps", "retrain_steps", "eval_episodes",
-        "harvest_episodes", "sizes",
+        "harvest_episodes", "episode_seconds", "sizes",
     }  # fmt: skip
+    # A folder whose record lacks an option this run leaves off resumes; one this run turns on does not.
+    older = {k: v for k, v in juicer.items() if k != "episode_seconds"}
+    older["env"] = {k: v for k, v in juicer["env"].items() if k != "screw"}
+    assert resume_differences(older, juicer) == []
+    screwed = config_record(PipelineConfig(env=PipelineEnvConfig(screw=True), episode_seconds=30.0))
+    assert resume_differences(older, screwed) == ["env.screw", "episode_seconds", "sizes.episode_seconds"]
     cfg = PipelineConfig(recipe="scalingup", env=PipelineEnvConfig(task="transport"))
     cfg.llm.api_key = "sk-secret"
     record = config_record(cfg)
@@ -98,3 +104,32 @@ def test_a_text_encoder_that_cannot_load_is_named_before_exploring(tmp_path):
     with pytest.raises(TextEncoderUnavailableError, match="does not exist") as error:
         check_text_encoder(str(missing))
     assert "\n" not in str(error.value) and "--text_encoder=<local dir>" in str(error.value)
+
+
+def test_the_paper_preset_takes_juicers_sizes_and_horizon_per_furniture_task():
+    from lerobot_juicer.pipeline.loop import PRESETS, Context, env_flags
+
+    # JUICER's Table V mixture (50 demos, 50 rollouts, the TA & CI augmentation count) and its evaluation
+    # cap of 1,000 steps at 10 Hz per assembled pair.
+    expected = {"one_leg": (50, 150, 50, 100.0), "square_table": (50, 400, 50, 400.0)}
+    for task, sizes in expected.items():
+        paper = PipelineConfig(preset="paper", env=PipelineEnvConfig(task=task)).sizes()
+        assert (paper.demos, paper.augment, paper.harvest_episodes, paper.episode_seconds) == sizes
+    generic = PipelineConfig(preset="paper").sizes()  # peg_in_hole is not JUICER's: the generic sizes
+    assert generic == PRESETS["paper"] and generic.episode_seconds is None
+    # A size flag still wins over the task's size; the quick preset keeps the task's own episode length.
+    cfg = PipelineConfig(preset="paper", env=PipelineEnvConfig(task="one_leg", screw=True), augment=7)
+    assert (cfg.sizes().augment, cfg.sizes().episode_seconds) == (7, 100.0)
+    assert PipelineConfig(env=PipelineEnvConfig(task="one_leg")).sizes().episode_seconds is None
+    # Every stage's env, lerobot-eval's included, is the screwed task with JUICER's horizon.
+    env = Context(cfg, cfg.sizes(), cfg.output_dir).env_config()
+    assert env.screw and env.max_episode_steps == 100 * env.fps
+    flags = env_flags("juicer_assembly", env)
+    assert "--env.screw=true" in flags and "--env.episode_seconds=100.0" in flags
+    assert f"--env.clearance={env.clearance}" in flags
+    assert config_record(cfg)["env"]["screw"] is True  # a resumed folder must have been screwed too
+
+
+def test_screwing_is_refused_by_the_tabletop_recipe():
+    with pytest.raises(ValueError, match="--env.screw does not apply to --recipe=scalingup"):
+        PipelineConfig(recipe="scalingup", env=PipelineEnvConfig(task="drawer", screw=True))

@@ -24,7 +24,7 @@ from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from lerobot_juicer.datagen.dataset.fingerprint import canonical, describe, differing_fields
+from lerobot_juicer.datagen.dataset.fingerprint import canonical, describe, differing_fields, flatten
 from lerobot_juicer.errors import UserError
 from lerobot_juicer.explore.llm.config import LLMConfig
 from lerobot_juicer.pipeline.recipes import DEFAULT_RECIPE, Recipe, env_of_world, get_recipe
@@ -53,6 +53,8 @@ class Preset:
     retrain_from: str | None = None  # a stage whose checkpoint retraining starts from (None: from scratch)
     # lerobot-train's data-loader processes (0 loads in the training process).
     num_workers: int = 8
+    # Every stage's episode length in seconds (demos, augmentation, rollouts, evaluation); None: the task's.
+    episode_seconds: float | None = None
 
 
 # `quick` fits a 2-core CPU (its policy is `lerobot_juicer/configs/juicer_dp_quick.json`: clean-chunk
@@ -61,6 +63,10 @@ PRESETS: dict[str, Preset] = {
     name: Preset(**{**sizes, "policy_args": tuple(sizes["policy_args"])})
     for name, sizes in json.loads(Path(__file__).with_name("presets.json").read_text()).items()
 }
+# preset -> task -> the sizes that differ for that task: `paper` on JUICER's furniture takes its data
+# mixture (Table V: 50 demos, 50 kept rollouts, the TA & CI augmentation count) and its evaluation cap
+# (1,000 steps at 10 Hz per assembled pair).
+TASK_SIZES: dict[str, dict[str, dict]] = json.loads(Path(__file__).with_name("task_presets.json").read_text())
 # The quick sizes seen through both cameras (64², one ResNet each) and the joints, without the part
 # poses of `environment_state`: what a policy on a real arm could see.
 PRESETS["quick_pixels"] = replace(
@@ -79,6 +85,8 @@ class PipelineEnvConfig:
     task: str | None = None
     # Robot (so100, so101, koch, panda).
     robot: str = "so100"
+    # juicer: the furniture's legs are screwed home, as in FurnitureSim and JUICER (one_leg, square_table).
+    screw: bool = False
 
     def __post_init__(self):
         from lerobot_juicer.envs.robot_catalog import get_robot
@@ -124,7 +132,7 @@ class PipelineConfig:
     harvest_episodes: int | None = None
     # scalingup: successful episodes juicer-explore keeps per task.
     explore_episodes: int | None = None
-    # scalingup: evaluation episodes' length in seconds (None: the preset's).
+    # Episodes' length in seconds (None: the preset's; juicer: every stage's, scalingup: evaluation's).
     episode_seconds: float | None = None
     # scalingup: who plans juicer-explore's episodes (`--llm.*` as juicer-explore's; default the oracle).
     llm: LLMConfig = field(default_factory=LLMConfig)
@@ -148,6 +156,12 @@ class PipelineConfig:
                     f"{flag} does not apply to --recipe={self.recipe}; it takes "
                     f"{', '.join('--' + f + ('.*' if f == 'llm' else '') for f in recipe.flags)}"
                 )
+        for spec in fields(self.env):
+            if (
+                spec.name not in ("task", "robot", *recipe.env_flags)
+                and getattr(self.env, spec.name) != spec.default
+            ):
+                raise ValueError(f"--env.{spec.name} does not apply to --recipe={self.recipe}")
         if self.output_dir is None:
             self.output_dir = Path(recipe.default_output_dir.format(task=self.env.task.replace(",", "+")))
         self.sizes()  # an unknown preset or a bad size fails while parsing, with its message
@@ -162,7 +176,9 @@ class PipelineConfig:
             raise ValueError(
                 f"unknown preset {self.preset!r}; choose one of: {', '.join(presets)} (--recipe={self.recipe})"
             )
-        preset = presets[self.preset]
+        preset = replace(
+            presets[self.preset], **self.recipe_spec().task_sizes.get(self.preset, {}).get(self.env.task, {})
+        )
         overrides = {
             k: v for k, v in asdict(self).items() if k in preset.__dataclass_fields__ and v is not None
         }
@@ -191,6 +207,8 @@ class Context:
             obs_type=self.sizes.obs_type,
             observation_height=self.sizes.image_size,
             observation_width=self.sizes.image_size,
+            episode_seconds=self.sizes.episode_seconds,
+            screw=self.cfg.env.screw,
         )
 
     def save(self) -> None:
@@ -352,6 +370,9 @@ def env_flags(env_type: str, env, video_size: int | None = None) -> list[str]:
     from lerobot_juicer.pipeline.report import VIDEO_SIZE
 
     video_size = video_size or VIDEO_SIZE
+    options = {}  # the task options the config sets (--env.screw, --env.clearance, --env.toy_split, …)
+    for task in env.task_names():
+        options.update(env.task_options(task))
     return [
         f"--env.type={env_type}",
         f"--env.task={env.task}",
@@ -362,7 +383,13 @@ def env_flags(env_type: str, env, video_size: int | None = None) -> list[str]:
         # The report's videos: the env renders them at this size, whatever the observations' size.
         f"--env.visualization_height={video_size}",
         f"--env.visualization_width={video_size}",
+        *(f"--env.{name}={_flag(value)}" for name, value in sorted(options.items())),
+        *([f"--env.episode_seconds={env.episode_seconds}"] if env.episode_seconds is not None else []),
     ]
+
+
+def _flag(value) -> str:
+    return str(value).lower() if isinstance(value, bool) else str(value)
 
 
 def lerobot_eval(ctx: Context, name: str, policy: str, env: list[str], episodes: int, batch: int) -> dict:
@@ -453,9 +480,19 @@ JUICER = Recipe(
     description="JUICER: demos, augmentation, train, evaluate, collect-and-infer, retrain (assembly world)",
     stages=STAGES,
     presets=PRESETS,
+    task_sizes=TASK_SIZES,
     default_task="peg_in_hole",
     check_task=check_assembly_task,
-    flags=("demos", "augment", "train_steps", "retrain_steps", "eval_episodes", "harvest_episodes"),
+    flags=(
+        "demos",
+        "augment",
+        "train_steps",
+        "retrain_steps",
+        "eval_episodes",
+        "harvest_episodes",
+        "episode_seconds",
+    ),
+    env_flags=("screw",),
     default_output_dir="outputs/pipeline",
     summary=_summary,
 )
@@ -478,6 +515,17 @@ def config_record(cfg: PipelineConfig) -> dict:
     return {**record, "sizes": canonical(cfg.sizes())}
 
 
+def resume_differences(old: dict, new: dict) -> list[str]:
+    """Dotted names where a folder's record `old` and this run's `new` differ. A leaf `old` lacks is no
+    difference when `new` leaves it off (None or false): the folder's run had no such option to set."""
+    old_leaves, new_leaves = flatten(old), flatten(new)
+    return [
+        k
+        for k in differing_fields(old, new)
+        if k in old_leaves or not (new_leaves.get(k) is None or new_leaves.get(k) is False)
+    ]
+
+
 def run(cfg: PipelineConfig) -> dict:
     recipe = cfg.recipe_spec()
     sizes = cfg.sizes()
@@ -490,7 +538,7 @@ def run(cfg: PipelineConfig) -> dict:
     config = config_record(cfg)
     if state_path.exists():
         ctx.state = json.loads(state_path.read_text())
-        differences = differing_fields(ctx.state.get("_config", {}), config)
+        differences = resume_differences(ctx.state.get("_config", {}), config)
         if differences:
             raise ConfigChangedError(
                 f"cannot resume the pipeline in {out}: it was started with a different config (differs: "

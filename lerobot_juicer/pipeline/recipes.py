@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 # name -> "module:attribute" of its `Recipe`, in the order `--recipe`'s choices are listed.
@@ -37,10 +37,14 @@ class Recipe:
     # `PipelineConfig` fields this recipe reads besides the shared ones (env, preset, seed); a size flag
     # or option outside them is refused, and only these enter the resume fingerprint.
     flags: tuple[str, ...]
+    # `PipelineEnvConfig` fields this recipe reads besides task and robot (`--env.screw`); others refused.
+    env_flags: tuple[str, ...]
     # `output_dir` when none is given.
     default_output_dir: str
     # The command's last log line from the finished state.
     summary: Callable[[dict], str]
+    # preset name -> task -> the preset's fields that differ for that task (applied before size flags).
+    task_sizes: dict[str, dict[str, dict]] = field(default_factory=dict)
 
 
 def get_recipe(name: str) -> Recipe:

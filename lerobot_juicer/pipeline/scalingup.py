@@ -226,8 +226,6 @@ def stage_eval(ctx: Context) -> dict:
         if warning:
             logger.warning("%s", warning)
     flags = env_flags("juicer_tabletop", env, ctx.sizes.video_size)
-    if env.episode_seconds is not None:
-        flags.append(f"--env.episode_seconds={env.episode_seconds}")
     n = ctx.sizes.eval_episodes
     info = lerobot_eval(ctx, "eval", trained["checkpoint"], flags, n, min(n, ctx.sizes.eval_batch_size))
     # lerobot-eval numbers a domain's tasks in the env's order (`create_envs`).
@@ -273,6 +271,7 @@ SCALINGUP = Recipe(
     default_task="drawer",
     check_task=check_tabletop_task,
     flags=("explore_episodes", "train_steps", "eval_episodes", "episode_seconds", "llm", "text_encoder"),
+    env_flags=(),
     default_output_dir="outputs/scalingup/{task}",
     summary=_summary,
 )
