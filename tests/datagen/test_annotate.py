@@ -387,3 +387,27 @@ def test_page_shows_saved_marks_and_edits_them_again(browser, hold_root):
         assert page.ticks("mark") == [12] and page.status("dirty") == "true"
         page.save()
     assert _flags(hold_root) == {0: [12]}
+
+
+def test_furniture_proposals_are_one_per_insertion_not_per_grasp():
+    """JUICER's counts (one_leg 1, square_table 4) are insertions: the leg's grasp and a screw's re-grasps
+    of a seated leg are not bottlenecks there, while peg_in_hole keeps its grasp."""
+    from dataclasses import replace
+
+    from lerobot_juicer.datagen.annotation.flags import AUTO_ANNOTATION, propose_episode_bottlenecks
+    from lerobot_juicer.envs.env import JuicerEnv
+    from lerobot_juicer.testing.assembly_states import put_at_assembled_pose
+
+    cfg = JuicerAssemblyEnvConfig(task="one_leg", robot="so100", obs_type="state", screw=True)
+    env = JuicerEnv(**cfg.sim_kwargs())
+    env.reset(seed=0)
+    states = [env.get_state()] * 3  # the leg lying in its row
+    leg = env.task_impl.assemblies[0]
+    put_at_assembled_pose(env, leg, offset=(0, 0, 0.02))  # the leg's end 2 cm over its socket
+    states += [env.get_state()] * 4
+    gripper = np.array([60.0, 0.0, 0.0, 0.0, 0.0, 60.0, 0.0])  # a grasp at frame 1, a re-grasp at frame 6
+    assert propose_episode_bottlenecks(env, np.stack(states), gripper, AUTO_ANNOTATION["one_leg"]) == [3]
+    with_grasps = replace(AUTO_ANNOTATION["one_leg"], grasps=True)
+    assert propose_episode_bottlenecks(env, np.stack(states), gripper, with_grasps) == [0, 3, 4]
+    assert AUTO_ANNOTATION["peg_in_hole"].grasps and not AUTO_ANNOTATION["square_table"].grasps
+    env.close()

@@ -75,6 +75,9 @@ class AutoAnnotationConfig:
     # the close starts the bottleneck is placed: the precise pre-grasp pose, jaws still open.
     close_drop: float = 0.5
     frames_before_close: int = 2
+    # Whether every grasp is a bottleneck, or only the insertions (JUICER's furniture: one per insertion,
+    # 1 for one_leg and 4 for square_table; a screw's re-grasps of a seated part are not bottlenecks).
+    grasps: bool = True
     # The held part's horizontal distance to its assembled position (m) under which an insertion begins.
     insertion_radius: float = 0.006
     # Height above the assembled position (m) under which the insertion counts as begun.
@@ -83,8 +86,8 @@ class AutoAnnotationConfig:
 
 AUTO_ANNOTATION: dict[str, AutoAnnotationConfig] = {
     "peg_in_hole": AutoAnnotationConfig(),
-    "one_leg": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04),
-    "square_table": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04),
+    "one_leg": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04, grasps=False),
+    "square_table": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04, grasps=False),
 }
 
 
@@ -95,9 +98,10 @@ def propose_episode_bottlenecks(
     from lerobot_juicer.envs.tasks.assembly import relative_pose
 
     marks: list[int] = []
-    closing = np.concatenate([[False], np.diff(gripper) < -cfg.close_drop])
-    starts = np.flatnonzero(closing[1:] & ~closing[:-1]) + 1
-    marks += [max(0, int(s) - cfg.frames_before_close) for s in starts]
+    if cfg.grasps:
+        closing = np.concatenate([[False], np.diff(gripper) < -cfg.close_drop])
+        starts = np.flatnonzero(closing[1:] & ~closing[:-1]) + 1
+        marks += [max(0, int(s) - cfg.frames_before_close) for s in starts]
     for assembly in env.task_impl.assemblies:
         target = np.asarray(assembly.rel_pos)
         for i, state in enumerate(states):
