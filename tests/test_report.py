@@ -26,3 +26,10 @@ def test_report_shows_a_state_only_dataset_rendered_from_its_sim_state(tmp_path)
     for column in np.split(sheet, 6, axis=1):
         for view in np.split(column, 2, axis=0):
             assert view.std() > 20
+
+
+def test_a_screwed_task_says_so_in_the_title(tmp_path):
+    config = {"env": {"task": "one_leg", "robot": "koch", "screw": True}, "preset": "paper"}
+    (tmp_path / "p").mkdir()
+    report = write_report(tmp_path / "p", {}, config, {}, {})
+    assert report.read_text().startswith("# JUICER pipeline: one_leg (screwed) on koch (paper preset)")

@@ -107,7 +107,8 @@ def write_report(
         return "–" if value is None else fmt.format(value)
 
     lines = [
-        f"# JUICER pipeline: {env['task']} on {env['robot']} ({config['preset']} preset)",
+        f"# JUICER pipeline: {env['task']}{' (screwed)' if env.get('screw') else ''} on {env['robot']} "
+        f"({config['preset']} preset)",
         "",
         "| stage | result | seconds |",
         "|---|---|---|",
