@@ -27,7 +27,7 @@ def local_cluster(nodes: int = 2) -> Iterator:
     )
     try:
         for _ in range(nodes - 1):
-            cluster.add_node(num_cpus=1, node_ip_address=LOOPBACK)
+            add_node(cluster)
         yield cluster
     finally:
         cluster.shutdown()
