@@ -111,7 +111,11 @@ def test_the_paper_preset_takes_juicers_sizes_and_horizon_per_furniture_task():
 
     # JUICER's Table V mixture (50 demos, 50 rollouts, the TA & CI augmentation count) and its evaluation
     # cap of 1,000 steps at 10 Hz per assembled pair.
-    expected = {"one_leg": (50, 150, 50, 100.0), "square_table": (50, 400, 50, 400.0)}
+    expected = {
+        "one_leg": (50, 150, 50, 100.0),
+        "round_table": (50, 700, 50, 200.0),
+        "square_table": (50, 400, 50, 400.0),
+    }
     for task, sizes in expected.items():
         paper = PipelineConfig(preset="paper", env=PipelineEnvConfig(task=task)).sizes()
         assert (paper.demos, paper.augment, paper.harvest_episodes, paper.episode_seconds) == sizes

@@ -9,6 +9,7 @@ from lerobot_juicer.datagen.recording.episode import PlanningFailed
 from lerobot_juicer.datagen.recording.recorder import record_episode
 from lerobot_juicer.envs.env import JuicerEnv
 from lerobot_juicer.envs.robot_catalog import ROBOTS
+from lerobot_juicer.envs.tasks import tasks_of
 from lerobot_juicer.testing.assembly_states import put_at_assembled_pose
 from lerobot_juicer.transforms import pose_distance
 
@@ -24,9 +25,9 @@ def _run(task: str, robot: str, seed: int, **kw):
 
 
 def test_registry_covers_the_tasks_and_rejects_unknown_ones():
-    assert {"peg_in_hole", "one_leg"} <= set(EXPERTS)
+    assert set(tasks_of("assembly")) <= set(EXPERTS)
     with pytest.raises(ValueError, match="peg_in_hole.*one_leg|one_leg.*peg_in_hole"):
-        make_expert("round_table")
+        make_expert("lamp")
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -238,3 +239,14 @@ def test_the_square_table_expert_skips_the_legs_already_in_and_inserts_the_one_l
     assert info["is_success"], env.task_impl.unmet(env)
     assert expert._experts[0].planning_time == 0.0  # leg 1's expert was never started
     assert expert._experts[1].planning_time > 0.0
+
+
+@pytest.mark.slow
+def test_the_round_table_expert_stands_the_leg_in_the_hub_and_sets_the_base_on_it():
+    """Two pick-and-inserts with different grasps in one episode: the leg held across its middle and
+    stood stud first into the hub, then the base held by its knob and lowered onto the leg."""
+    env, expert, episode = _run("round_table", "so100", 0)
+    assert episode.success, env.task_impl.unmet(env)
+    assert env.info()["parts_assembled"] == 2
+    leg, base = expert._experts
+    assert leg.config.grasp != base.config.grasp and base.config.reaim_heights == ()

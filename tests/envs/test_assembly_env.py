@@ -126,10 +126,11 @@ def test_seeded_resets_reproduce_and_differ_across_seeds():
 
 @pytest.mark.parametrize("task", tasks_of("assembly"))
 def test_success_detector_true_when_assembled_false_when_displaced_or_rotated(task):
-    """Every other assembly in place first: the task is solved exactly when the first one is too."""
+    """Every other assembly in place first, in order (a parent before what goes onto it): the task is
+    solved exactly when the last one is too."""
     env = make(task, obs_type="state")
     env.reset(seed=0)
-    assembly, *others = env.task_impl.assemblies
+    *others, assembly = env.task_impl.assemblies
     for other in others:
         assert not put_at_assembled_pose(env, other)["is_success"]
     assert put_at_assembled_pose(env, assembly)["is_success"]

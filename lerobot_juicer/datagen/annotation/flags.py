@@ -76,7 +76,8 @@ class AutoAnnotationConfig:
     close_drop: float = 0.5
     frames_before_close: int = 2
     # Whether every grasp is a bottleneck, or only the insertions (JUICER's furniture: one per insertion,
-    # 1 for one_leg and 4 for square_table; a screw's re-grasps of a seated part are not bottlenecks).
+    # 1 for one_leg and 4 for square_table; round_table 3 with its leg's grasp, 2 here; a screw's
+    # re-grasps of a seated part are not bottlenecks).
     grasps: bool = True
     # The held part's horizontal distance to its assembled position (m) under which an insertion begins.
     insertion_radius: float = 0.006
@@ -88,6 +89,7 @@ AUTO_ANNOTATION: dict[str, AutoAnnotationConfig] = {
     "peg_in_hole": AutoAnnotationConfig(),
     "one_leg": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04, grasps=False),
     "square_table": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04, grasps=False),
+    "round_table": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04, grasps=False),
 }
 
 

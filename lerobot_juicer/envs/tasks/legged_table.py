@@ -125,32 +125,44 @@ class LeggedTable(AssemblyTask):
 
     def initial_poses(self, robot: RobotSpec, rng: np.random.Generator, randomness: Randomness):
         c = np.array([*robot.workspace_center, 0.0])
-        r = robot.workspace_radius
-        top_pos = c + [0.0, 0.5 * r, TOP_HALF[2]]
-        # The tabletop sits in its fixture; only the legs are scattered, in front of the tabletop's edge by
-        # LEG_ROOM at any scatter: the tabletop is the same size for every arm while the scatter scales with
-        # the arm, so a fraction of the reach put the Koch's leg inside the tabletop at every reset.
-        frac, yaw_deg = RANDOMNESS_SCALE[randomness]
-        leg_y = top_pos[1] - TOP_HALF[1] - LEG_ROOM - _leg_half_width(yaw_deg) - frac * r
-        lying = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])  # axis along world y
+        top_pos = c + [0.0, 0.5 * robot.workspace_radius, TOP_HALF[2]]
+        # The tabletop sits in its fixture; only the legs are scattered.
         poses = {
             "tabletop": (top_pos, np.array([1.0, 0, 0, 0])),
             "fixture": (top_pos - [0, 0, TOP_HALF[2]], np.array([1.0, 0, 0, 0])),
         }
         spacing = self.row_spacing[Randomness(randomness)]
         for name, (_, slot) in self.legs.items():
-            nominal = np.array([c[0] + slot * spacing, leg_y, LEG_RADIUS])
-            leg_pos, leg_yaw = scatter(nominal, robot, rng, randomness)
-            # Diagonal to the arm's reach, not along it: a 5-DoF wrist that picks a leg pointing straight
-            # away from its base needs a half turn of wrist roll to stand it up, beyond the SO arms' range.
-            poses[name] = (leg_pos, _mul(yaw_quat(leg_yaw + LEG_YAW), lying))
+            poses[name] = lying_leg(robot, rng, randomness, c[0] + slot * spacing, top_pos[1] - TOP_HALF[1])
         return poses
 
 
-def _leg_half_width(yaw_deg: float) -> float:
+def lying_leg(
+    robot: RobotSpec,
+    rng: np.random.Generator,
+    randomness: Randomness,
+    x: float,
+    front_edge: float,
+    half_length: float = LEG_HALF_LENGTH,
+    radius: float = LEG_RADIUS,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A leg lying on the table at `x`, its axis along world −y turned `LEG_YAW`, scattered in front of a
+    tabletop edge at y = `front_edge` with `LEG_ROOM` to spare at any scatter: the tabletop is the same
+    size for every arm while the scatter scales with the arm, so a fraction of the reach put the Koch's
+    leg inside the tabletop at every reset."""
+    frac, yaw_deg = RANDOMNESS_SCALE[randomness]
+    y = front_edge - LEG_ROOM - leg_half_width(yaw_deg, half_length, radius) - frac * robot.workspace_radius
+    pos, yaw = scatter(np.array([x, y, radius]), robot, rng, randomness)
+    lying = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])  # axis along world −y
+    # Diagonal to the arm's reach, not along it: a 5-DoF wrist that picks a leg pointing straight away
+    # from its base needs a half turn of wrist roll to stand it up, beyond the SO arms' range.
+    return pos, _mul(yaw_quat(yaw + LEG_YAW), lying)
+
+
+def leg_half_width(yaw_deg: float, half_length: float = LEG_HALF_LENGTH, radius: float = LEG_RADIUS) -> float:
     """A lying leg's largest half extent along the tabletop's depth (y), over its scattered headings."""
     headings = LEG_YAW + np.deg2rad(np.linspace(-yaw_deg, yaw_deg, 181))
-    return float(np.max(LEG_HALF_LENGTH * np.abs(np.sin(headings)) + LEG_RADIUS * np.abs(np.cos(headings))))
+    return float(np.max(half_length * np.abs(np.sin(headings)) + radius * np.abs(np.cos(headings))))
 
 
 def _mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:

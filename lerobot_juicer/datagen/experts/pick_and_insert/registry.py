@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import replace
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -32,9 +33,8 @@ def register_expert(task: str, config: ExpertConfig | None = None):
 
 
 # The standing peg: held near its top, so that the fingers stay above the hole's walls when it is in.
-register_expert("peg_in_hole", ExpertConfig(grasp=GraspConfig(depth=(0.1, 0.25), tcp_setback=(0.15, 0.35))))(
-    PickAndInsertExpert
-)
+TOP_GRASP = GraspConfig(depth=(0.1, 0.25), tcp_setback=(0.15, 0.35))
+register_expert("peg_in_hole", ExpertConfig(grasp=TOP_GRASP))(PickAndInsertExpert)
 # The lying leg: contacts at its axis height (deep), across the diameter; little approach tilt so the
 # fingers straddle it from above; low so the fingertips stay clear of the table.
 ONE_LEG = ExpertConfig(
@@ -50,6 +50,23 @@ ONE_LEG = ExpertConfig(
 register_expert("one_leg", ONE_LEG)(PickAndInsertExpert)
 # The same legs, one after another.
 register_expert("square_table", ONE_LEG)(AssemblySequenceExpert)
+# The leg as one_leg's, re-aimed with its stud's tip as far above the taller hub's mouth as one_leg's
+# foot is above its socket's rim; then the base standing on its stud, held by its knob as the peg is.
+register_expert("round_table", ONE_LEG)(
+    partial(
+        AssemblySequenceExpert,
+        parts={
+            "leg": {"reaim_heights": (0.018,)},
+            # Lowered from 2 cm above the leg (its stud's tip 8 mm over the socket): held up by its knob
+            # over a standing leg, a 5-DoF arm has little height to spare.
+            "base": {
+                "grasp": TOP_GRASP,
+                "placement": PlacementConfig(approach_distance=0.02),
+                "reaim_heights": (),
+            },
+        },
+    )
+)
 
 
 def make_expert(task: str, noise: float = 0.0, **overrides: Any) -> Expert:

@@ -27,10 +27,15 @@ logger = logging.getLogger(__name__)
 
 
 class AssemblySequenceExpert:
-    """Every assembly of the task in its listed order (the `Expert` protocol)."""
+    """Every assembly of the task in its listed order (the `Expert` protocol).
 
-    def __init__(self, config: ExpertConfig):
+    `parts` maps a child part to the `ExpertConfig` fields that differ for it (a base held by its knob
+    after a leg held across its middle); the rest, noise and grasp choice included, is `config`'s.
+    """
+
+    def __init__(self, config: ExpertConfig, parts: dict[str, dict[str, Any]] | None = None):
         self.config = config
+        self.parts = parts or {}
         self._experts: list[PickAndInsertExpert] = []  # one per assembly, kept across episodes (their tools)
         self._current = 0
         self._env: JuicerEnv | None = None
@@ -42,9 +47,12 @@ class AssemblySequenceExpert:
         return sum(e.planning_time for e in self._experts)  # reset zeroes every one
 
     def reset(self, env: JuicerEnv, rng: np.random.Generator) -> None:
-        n = len(env.task_impl.assemblies)
-        if len(self._experts) != n:
-            self._experts = [PickAndInsertExpert(replace(self.config, assembly=i)) for i in range(n)]
+        assemblies = env.task_impl.assemblies
+        if len(self._experts) != len(assemblies):
+            self._experts = [
+                PickAndInsertExpert(replace(self.config, assembly=i, **self.parts.get(a.child, {})))
+                for i, a in enumerate(assemblies)
+            ]
         for expert in self._experts:
             expert.planning_time = 0.0
         self._env, self._rng, self._current = env, rng, -1
