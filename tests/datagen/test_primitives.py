@@ -246,6 +246,25 @@ def test_grasps_are_antipodal_and_put_the_fixed_jaw_on_the_face(peg_env):
         assert np.isclose(abs(fixed_face[axis]), PEG_HALF[axis] + GraspConfig().jaw_clearance, atol=1.5e-3)
 
 
+def test_a_part_of_overlapping_primitives_is_grasped_only_on_faces_a_jaw_reaches_from_outside():
+    """round_table's leg: a cylinder with a ring of boxes over its top end (the socket). Each box's bottom
+    face lies on the cylinder's top, inside the leg, and with the box's top it looked like a 12 mm pinch
+    along the leg's axis, which the jaws cannot make (they met the leg's side instead and pushed it)."""
+    env = JuicerEnv(task="round_table", robot="panda", obs_type="state")
+    caster = RayCaster(part_mesh(env.model, "leg"))
+    inner = np.array(
+        [[0.0, 0.0, 0.0], [0.0, 0.0, 0.017], [0.0065, 0.0, 0.024]]
+    )  # body, below and in the wall
+    outer = np.array([[0.0, 0.0, 0.024], [0.0, 0.0, 0.04], [0.009, 0.0, 0.0]])  # the bore, beyond, beside
+    assert caster.inside(inner).all() and not caster.inside(outer).any()
+    grasps = grasp_candidates(caster, "leg", env.robot, np.random.default_rng(0), GraspConfig(n_points=1500))
+    assert len(grasps) > 50
+    along_axis = [g for g in grasps if abs(g.part_from_tcp[2, 0]) > 0.5]  # closing (tcp x) along the leg
+    assert along_axis == []
+    # Across the leg: its diameter, over the cosine of the closing's largest tilt from the contact normals.
+    assert max(g.width for g in grasps) <= 0.016 / GraspConfig().antipodal_cos + 1e-4
+
+
 def test_placement_puts_the_part_at_the_assembled_pose_for_each_symmetry(peg_env):
     assembly = peg_env.task_impl.assemblies[0]
     parent = pose_from_quat(*peg_env.part_poses()["hole_block"])

@@ -113,13 +113,17 @@ class RoundTable(AssemblyTask):
         leg = add_part_body(spec.worldbody, "leg", movable=True)
         solid_half = LEG_HALF - SOCKET_DEPTH / 2
         add_cylinder(leg, LEG_RADIUS, solid_half, -SOCKET_DEPTH / 2, WOOD, 0.02, name="leg")
+        # The socket's wall no wider than the leg: its boxes' corners (1.0216 × the flats' radius with 16
+        # segments) stay inside the leg's radius, so the lying leg rests on its body and the jaws close
+        # on the same width anywhere along it.
         add_ring_socket(
             leg,
             (0, 0, LEG_HALF - SOCKET_DEPTH),
             socket_radius,
-            LEG_RADIUS - socket_radius,
+            LEG_RADIUS / 1.0216 - socket_radius,
             SOCKET_DEPTH,
             rgba=WOOD,
+            segments=16,
             mass=0.0005,
         )
         add_cylinder(leg, STUD_RADIUS, HUB_HEIGHT / 2, -LEG_HALF - HUB_HEIGHT / 2, dark, 0.002)

@@ -128,6 +128,20 @@ class RayCaster:
         self._e1 = tri[:, 1] - tri[:, 0]
         self._e2 = tri[:, 2] - tri[:, 0]
         self._normals = np.asarray(mesh.face_normals)
+        self._pieces: list[tuple[np.ndarray, np.ndarray]] | None = None  # (normals, offsets) per primitive
+
+    def inside(self, points: np.ndarray, margin: float = 1e-6) -> np.ndarray:
+        """Whether each point lies strictly inside one of the mesh's pieces (its primitives, each convex)."""
+        if self._pieces is None:
+            self._pieces = []
+            for piece in self.mesh.split(only_watertight=False):
+                normals = np.asarray(piece.face_normals)
+                self._pieces.append((normals, np.einsum("fk,fk->f", normals, piece.triangles[:, 0])))
+        points = np.atleast_2d(points)
+        out = np.zeros(len(points), bool)
+        for normals, offsets in self._pieces:
+            out |= np.all(points @ normals.T - offsets < -margin, axis=1)
+        return out
 
     def first_hits(
         self, origins: np.ndarray, directions: np.ndarray, chunk: int = 256

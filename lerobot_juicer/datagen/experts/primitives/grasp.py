@@ -104,6 +104,7 @@ def grasp_candidates(
     ok &= np.einsum("ij,ij->i", n_neg, -closing) >= cfg.antipodal_cos
     width = d_pos + d_neg
     ok &= width <= cfg.max_width
+    ok[ok] &= _outermost(mesh_caster, centre[ok], closing[ok], d_pos[ok], d_neg[ok])
     out = []
     for i in rng.permutation(np.flatnonzero(ok)):
         mid = centre[i] + closing[i] * (d_pos[i] - d_neg[i]) / 2
@@ -111,6 +112,25 @@ def grasp_candidates(
             _grasp_at(part, mid, approach[i], closing[i], float(width[i]), float(setback[i]), robot, cfg)
         )
     return out
+
+
+# m outside each contact, along the closing line, that must be free of the part: the jaw comes from there.
+JAW_ROOM = 0.01
+
+
+def _outermost(
+    caster: RayCaster, centre: np.ndarray, closing: np.ndarray, d_pos: np.ndarray, d_neg: np.ndarray
+) -> np.ndarray:
+    """Whether both contacts are faces a jaw can reach from outside: cast back from `JAW_ROOM` beyond each
+    contact, from a point outside the part, the first hit is the contact itself. A part built of
+    overlapping primitives has inner faces (a box's end against the body it stands on) that the contact
+    rays from inside the part can find."""
+    ok = np.ones(len(centre), bool)
+    for sign, d in ((1.0, d_pos), (-1.0, d_neg)):
+        start = centre + closing * (sign * (d + JAW_ROOM))[:, None]
+        back, _ = caster.first_hits(start, -sign * closing)
+        ok &= (np.abs(back - JAW_ROOM) <= 1e-4) & ~caster.inside(start)
+    return ok
 
 
 def _grasp_at(
