@@ -2,7 +2,7 @@
 lying upside down in its fixture with a hub at its centre, a leg whose stud goes into the hub, and a
 base whose stud goes into the socket in the leg's other end.
 
-The leg lies on the table as `one_leg`'s does, stud end towards the tabletop; it has a top and a bottom
+The leg lies on the table as `one_leg`'s does, stud end away from the tabletop; it has a top and a bottom
 (stud below, socket above), so it counts as inserted only stud first. The base stands on its stud, as
 FurnitureSim spawns it, with a knob on top where the jaws take it, so it is inserted as it is picked. The
 base's layout slot is beyond the lying leg, away from the tabletop. With `screw=True` each stud has its
@@ -152,8 +152,10 @@ class RoundTable(AssemblyTask):
         }
         reach = LEG_HALF + HUB_HEIGHT  # the leg's extent from its origin, stud end
         front_edge = top_pos[1] - TOP_RADIUS
+        # Stud end away from the tabletop: the SO arms stand it up stud down with the wrist turn they have
+        # (the other way round, SO-101 found no plan on seeds 0-3).
         poses["leg"] = lying_leg(
-            robot, rng, randomness, c[0], front_edge, half_length=reach, radius=LEG_RADIUS
+            robot, rng, randomness, c[0], front_edge, half_length=reach, radius=LEG_RADIUS, turn=np.pi
         )
         # Beyond the leg, LEG_ROOM clear of it at any scatter of either.
         frac, yaw_deg = RANDOMNESS_SCALE[randomness]
