@@ -52,6 +52,34 @@ def add_box(
     return geom
 
 
+def add_cylinder(
+    body: mujoco.MjsBody,
+    radius: float,
+    half_length: float,
+    pos=(0, 0, 0),
+    rgba=None,
+    mass: float | None = None,
+    name: str | None = None,
+) -> mujoco.MjsGeom:
+    """A cylinder along the body's z axis, with the parts' friction (as `add_box`)."""
+    import mujoco
+
+    kwargs = {"name": name} if name else {}
+    geom = body.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[radius, half_length, 0],
+        pos=list(pos),
+        friction=PART_FRICTION,
+        condim=4,
+        **kwargs,
+    )
+    if rgba is not None:
+        geom.rgba = list(rgba)
+    if mass is not None:
+        geom.mass = mass
+    return geom
+
+
 def add_square_socket(
     body: mujoco.MjsBody,
     center,

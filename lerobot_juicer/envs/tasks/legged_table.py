@@ -15,7 +15,7 @@ import numpy as np
 
 from lerobot_juicer.envs.tasks.assembly import Assembly, AssemblyTask, Symmetry
 from lerobot_juicer.envs.tasks.base import RANDOMNESS_SCALE, PartInfo, Randomness, scatter, yaw_quat
-from lerobot_juicer.envs.tasks.geometry import PART_FRICTION, add_box, add_part_body, add_ring_socket
+from lerobot_juicer.envs.tasks.geometry import add_box, add_cylinder, add_part_body, add_ring_socket
 from lerobot_juicer.envs.tasks.screw import Thread
 
 if TYPE_CHECKING:
@@ -83,19 +83,10 @@ class LeggedTable(AssemblyTask):
         ]
 
     def build(self, spec: mujoco.MjSpec, robot: RobotSpec) -> None:
-        import mujoco
 
         for name in self.legs:
             leg = add_part_body(spec.worldbody, name, movable=True)
-            leg.add_geom(
-                name=name,
-                type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                size=[LEG_RADIUS, LEG_HALF_LENGTH, 0],
-                rgba=list(WOOD),
-                mass=0.02,
-                friction=PART_FRICTION,
-                condim=4,
-            )
+            add_cylinder(leg, LEG_RADIUS, LEG_HALF_LENGTH, rgba=WOOD, mass=0.02, name=name)
         top = add_part_body(spec.worldbody, "tabletop", movable=True)
         add_box(top, TOP_HALF, rgba=(0.85, 0.72, 0.55, 1), mass=0.15, name="tabletop")
         for socket, _ in self.legs.values():

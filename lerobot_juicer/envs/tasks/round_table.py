@@ -24,8 +24,9 @@ from lerobot_juicer.envs.tasks.base import (
     scatter,
     yaw_quat,
 )
-from lerobot_juicer.envs.tasks.geometry import PART_FRICTION, add_box, add_part_body, add_ring_socket
+from lerobot_juicer.envs.tasks.geometry import add_box, add_cylinder, add_part_body, add_ring_socket
 from lerobot_juicer.envs.tasks.legged_table import LEG_ROOM, WOOD, leg_half_width, lying_leg
+from lerobot_juicer.envs.tasks.one_leg import SOCKET_AT
 from lerobot_juicer.envs.tasks.screw import Thread
 
 if TYPE_CHECKING:
@@ -42,7 +43,6 @@ SOCKET_DEPTH = 0.012  # the blind socket in the leg's top end
 BASE_RADIUS, BASE_HALF_Z = 0.028, 0.004
 BASE_STUD = SOCKET_DEPTH  # length of the base's stud
 KNOB_RADIUS, KNOB_HALF = 0.007, 0.01  # the grip on the base's upper face
-HUB_AT = (0.022, 0.022)  # from where one_leg's tabletop centre is: the hub where one_leg's socket is
 SEATED = 0.0005  # m a screwed stud's tip stays above its hole's floor
 
 
@@ -87,32 +87,17 @@ class RoundTable(AssemblyTask):
         ]
 
     def build(self, spec: mujoco.MjSpec, robot: RobotSpec) -> None:
-        import mujoco
 
-        cylinder = mujoco.mjtGeom.mjGEOM_CYLINDER
         socket_radius = STUD_RADIUS + self.clearance / 2
         dark = (0.4, 0.3, 0.25, 1)
 
-        def add_cylinder(body, radius, half, z, rgba, mass, name=None):
-            kwargs = {"name": name} if name else {}
-            body.add_geom(
-                type=cylinder,
-                size=[radius, half, 0],
-                pos=[0, 0, z],
-                rgba=list(rgba),
-                mass=mass,
-                friction=PART_FRICTION,
-                condim=4,
-                **kwargs,
-            )
-
         top = add_part_body(spec.worldbody, "tabletop", movable=True)
-        add_cylinder(top, TOP_RADIUS, TOP_HALF_Z, 0.0, (0.85, 0.72, 0.55, 1), 0.12, name="tabletop")
+        add_cylinder(top, TOP_RADIUS, TOP_HALF_Z, rgba=(0.85, 0.72, 0.55, 1), mass=0.12, name="tabletop")
         add_ring_socket(top, (0, 0, TOP_HALF_Z), socket_radius, HUB_WALL, HUB_HEIGHT, rgba=dark, mass=0.002)
 
         leg = add_part_body(spec.worldbody, "leg", movable=True)
         solid_half = LEG_HALF - SOCKET_DEPTH / 2
-        add_cylinder(leg, LEG_RADIUS, solid_half, -SOCKET_DEPTH / 2, WOOD, 0.02, name="leg")
+        add_cylinder(leg, LEG_RADIUS, solid_half, (0, 0, -SOCKET_DEPTH / 2), rgba=WOOD, mass=0.02, name="leg")
         # The socket's wall no wider than the leg: its boxes' corners (1.0216 × the flats' radius with 16
         # segments) stay inside the leg's radius, so the lying leg rests on its body and the jaws close
         # on the same width anywhere along it.
@@ -126,12 +111,16 @@ class RoundTable(AssemblyTask):
             segments=16,
             mass=0.0005,
         )
-        add_cylinder(leg, STUD_RADIUS, HUB_HEIGHT / 2, -LEG_HALF - HUB_HEIGHT / 2, dark, 0.002)
+        add_cylinder(
+            leg, STUD_RADIUS, HUB_HEIGHT / 2, (0, 0, -LEG_HALF - HUB_HEIGHT / 2), rgba=dark, mass=0.002
+        )
 
         base = add_part_body(spec.worldbody, "base", movable=True)
-        add_cylinder(base, BASE_RADIUS, BASE_HALF_Z, 0.0, (0.7, 0.55, 0.4, 1), 0.03, name="base")
-        add_cylinder(base, STUD_RADIUS, BASE_STUD / 2, -BASE_HALF_Z - BASE_STUD / 2, dark, 0.002)
-        add_cylinder(base, KNOB_RADIUS, KNOB_HALF, BASE_HALF_Z + KNOB_HALF, dark, 0.004)
+        add_cylinder(base, BASE_RADIUS, BASE_HALF_Z, rgba=(0.7, 0.55, 0.4, 1), mass=0.03, name="base")
+        add_cylinder(
+            base, STUD_RADIUS, BASE_STUD / 2, (0, 0, -BASE_HALF_Z - BASE_STUD / 2), rgba=dark, mass=0.002
+        )
+        add_cylinder(base, KNOB_RADIUS, KNOB_HALF, (0, 0, BASE_HALF_Z + KNOB_HALF), rgba=dark, mass=0.004)
 
         # Apart until the first layout places them: a model's first step has every part at its body's
         # position, and three parts overlapping there fill the constraint arena with their contacts.
@@ -144,7 +133,8 @@ class RoundTable(AssemblyTask):
 
     def initial_poses(self, robot: RobotSpec, rng: np.random.Generator, randomness: Randomness):
         c = np.array([*robot.workspace_center, 0.0])
-        top_pos = c + [HUB_AT[0], 0.5 * robot.workspace_radius + HUB_AT[1], TOP_HALF_Z]
+        # The hub where one_leg's socket is (one_leg's tabletop centre + SOCKET_AT).
+        top_pos = c + [SOCKET_AT[0], 0.5 * robot.workspace_radius + SOCKET_AT[1], TOP_HALF_Z]
         upright = np.array([1.0, 0, 0, 0])
         poses = {
             "tabletop": (top_pos, upright),
