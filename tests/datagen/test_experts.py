@@ -219,6 +219,36 @@ def test_a_sequence_with_every_assembly_done_has_nothing_to_plan():
         make_expert("square_table").reset(env, np.random.default_rng(0))
 
 
+class _LegThatFallsOver:
+    """An assembly's expert whose part never goes in: it records when it is planned and is done at once."""
+
+    def __init__(self, index: int, log: list[int]):
+        self.index, self.log, self.planning_time = index, log, 0.0
+
+    def reset(self, env, rng) -> None:
+        self.log.append(self.index)
+        self.planning_time = 1.0
+
+    def act(self, observation) -> None:
+        return None
+
+
+def test_a_sequence_tries_an_assembly_left_undone_again_before_the_next():
+    """Legs 1 and 2 out, and every try leaves its leg out: leg 1 is planned twice from where it lies, then
+    leg 2 twice, then the episode ends; the planning time of every try is counted."""
+    env = JuicerEnv(task="square_table", robot="so100", obs_type="state")
+    obs, _ = env.reset(seed=0)
+    for assembly in env.task_impl.assemblies[2:]:
+        put_at_assembled_pose(env, assembly)
+    expert = make_expert("square_table")
+    planned: list[int] = []
+    expert._experts = [_LegThatFallsOver(i, planned) for i in range(4)]
+    expert.reset(env, np.random.default_rng(0))
+    assert expert.act(obs) is None
+    assert planned == [0, 0, 1, 1]
+    assert expert.planning_time == 4.0
+
+
 @pytest.mark.slow
 def test_the_square_table_expert_skips_the_legs_already_in_and_inserts_the_one_left():
     """Legs 1, 3 and 4 stood in their sockets first: the expert skips leg 1, inserts leg 2 past the

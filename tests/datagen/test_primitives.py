@@ -27,10 +27,13 @@ from lerobot_juicer.datagen.experts.primitives.motions import (
     joint_motion_poses,
 )
 from lerobot_juicer.datagen.experts.primitives.placement import (
+    Placement,
     PlacementConfig,
     goal_part_poses,
     insertion_axis,
+    leading_end,
     placement_poses,
+    reaimed_placement,
 )
 from lerobot_juicer.datagen.experts.primitives.planner import (
     JointPlanner,
@@ -277,6 +280,34 @@ def test_placement_puts_the_part_at_the_assembled_pose_for_each_symmetry(peg_env
         part_at_place = place @ np.linalg.inv(part_from_tcp)
         assert np.allclose(part_at_place[:3, 3], parent[:3, 3] + [0.0, 0.0, PEG_HALF[2]])
         assert np.allclose(pre[:3, 3] - place[:3, 3], [0.0, 0.0, cfg.approach_distance])
+
+
+def test_a_5dof_arm_turns_a_long_part_into_its_plane_about_the_end_that_goes_in():
+    """round_table's leg held 5 cm above its stud's tip by a hand 1.5 degrees out of an SO-100's plane:
+    turned into the plane about its middle the tip misses the hub's centre by more than the hub's 0.75 mm
+    play; turned about the tip, the tip stays on the axis."""
+    env = JuicerEnv(task="round_table", robot="so100", obs_type="state")
+    env.reset(seed=0)
+    assembly = env.task_impl.assemblies[0]
+    parent = pose_from_quat(*env.part_poses()["tabletop"])
+    axis = insertion_axis(assembly, parent)
+    vertices = np.asarray(part_mesh(env.model, "leg").vertices)
+    goal = goal_part_poses(assembly, parent)[0]
+    radial = goal[:3, 3] * [1.0, 1.0, 0.0] / np.linalg.norm(goal[:2, 3])
+    lateral = np.cross([0.0, 0.0, 1.0], radial)
+    down_tilted = rotation_about(lateral, np.pi) @ rotation_about(radial, np.deg2rad(1.5))
+    world_tcp = make_pose(goal[:3, 3] + 0.01 * lateral, down_tilted)  # the hand beside the leg's middle
+    part_from_tcp = np.linalg.inv(goal) @ world_tcp
+    planned = Placement(world_tcp, world_tcp, np.zeros(5), np.zeros(5))
+    goal_tip = leading_end(vertices, goal, axis)
+
+    def tip_miss(cfg: PlacementConfig) -> float:
+        place, _ = reaimed_placement(assembly, parent, part_from_tcp, planned, env.robot, cfg, vertices)
+        tip = leading_end(vertices, place @ np.linalg.inv(part_from_tcp), axis) - axis * cfg.release_height
+        return float(np.linalg.norm(tip - goal_tip))
+
+    assert tip_miss(PlacementConfig()) > 0.00075
+    assert tip_miss(PlacementConfig(pivot_at_leading_end=True)) < 1e-6
 
 
 def test_a_plain_rod_goes_in_either_end_first_and_is_approached_from_above_both_ways():

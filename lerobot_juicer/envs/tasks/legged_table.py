@@ -143,13 +143,26 @@ def lying_leg(
     y = `front_edge` with `LEG_ROOM` to spare at any scatter: the tabletop is the same size for every arm
     while the scatter scales with the arm, so a fraction of the reach put the Koch's leg inside the
     tabletop at every reset."""
-    frac, yaw_deg = RANDOMNESS_SCALE[randomness]
-    y = front_edge - LEG_ROOM - leg_half_width(yaw_deg, half_length, radius) - frac * robot.workspace_radius
+    y = lying_leg_y(robot, randomness, front_edge, half_length, radius)
     pos, yaw = scatter(np.array([x, y, radius]), robot, rng, randomness)
     lying = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])  # axis along world −y
     # Diagonal to the arm's reach, not along it: a 5-DoF wrist that picks a leg pointing straight away
     # from its base needs a half turn of wrist roll to stand it up, beyond the SO arms' range.
     return pos, _mul(yaw_quat(yaw + LEG_YAW + turn), lying)
+
+
+def lying_leg_y(
+    robot: RobotSpec,
+    randomness: Randomness,
+    front_edge: float,
+    half_length: float = LEG_HALF_LENGTH,
+    radius: float = LEG_RADIUS,
+) -> float:
+    """Where `lying_leg` centres a leg in y before its scatter."""
+    frac, yaw_deg = RANDOMNESS_SCALE[randomness]
+    return (
+        front_edge - LEG_ROOM - leg_half_width(yaw_deg, half_length, radius) - frac * robot.workspace_radius
+    )
 
 
 def leg_half_width(yaw_deg: float, half_length: float = LEG_HALF_LENGTH, radius: float = LEG_RADIUS) -> float:

@@ -5,7 +5,7 @@ base whose stud goes into the socket in the leg's other end.
 The leg lies on the table as `one_leg`'s does, stud end away from the tabletop; it has a top and a bottom
 (stud below, socket above), so it counts as inserted only stud first. The base stands on its stud, as
 FurnitureSim spawns it, with a knob on top where the jaws take it, so it is inserted as it is picked. The
-base's layout slot is beyond the lying leg, away from the tabletop. With `screw=True` each stud has its
+base stands as far from the arm's base as the leg lies, beside it on the side away from the tabletop. With `screw=True` each stud has its
 thread: the leg into the hub, then the base into the leg (FurnitureSim: 1.8 and 1.65 turns).
 """
 
@@ -25,7 +25,7 @@ from lerobot_juicer.envs.tasks.base import (
     yaw_quat,
 )
 from lerobot_juicer.envs.tasks.geometry import add_box, add_cylinder, add_part_body, add_ring_socket
-from lerobot_juicer.envs.tasks.legged_table import LEG_ROOM, WOOD, leg_half_width, lying_leg
+from lerobot_juicer.envs.tasks.legged_table import LEG_ROOM, WOOD, lying_leg, lying_leg_y
 from lerobot_juicer.envs.tasks.one_leg import SOCKET_AT
 from lerobot_juicer.envs.tasks.screw import Thread
 
@@ -147,10 +147,15 @@ class RoundTable(AssemblyTask):
         poses["leg"] = lying_leg(
             robot, rng, randomness, c[0], front_edge, half_length=reach, radius=LEG_RADIUS, turn=np.pi
         )
-        # Beyond the leg, LEG_ROOM clear of it at any scatter of either.
-        frac, yaw_deg = RANDOMNESS_SCALE[randomness]
-        leg_band = 2 * (LEG_ROOM + leg_half_width(yaw_deg, reach, LEG_RADIUS) + frac * robot.workspace_radius)
-        nominal = np.array([c[0], front_edge - leg_band - BASE_RADIUS - frac * robot.workspace_radius, 0.0])
-        base_pos, base_yaw = scatter(nominal + [0, 0, BASE_STUD + BASE_HALF_Z], robot, rng, randomness)
+        # The base on the arc through the leg's nominal centre about the arm's base (as far out as the leg,
+        # wherever the arm's reach band is), turned away from the tabletop until LEG_ROOM is left between
+        # them at any heading and scatter of either.
+        frac, _ = RANDOMNESS_SCALE[randomness]
+        leg_nominal = np.array([c[0], lying_leg_y(robot, randomness, front_edge, reach, LEG_RADIUS)])
+        gap = reach + LEG_RADIUS + LEG_ROOM + BASE_RADIUS + 2 * frac * robot.workspace_radius
+        arm_reach = float(np.linalg.norm(leg_nominal))
+        angle = np.arctan2(leg_nominal[1], leg_nominal[0]) - 2 * np.arcsin(gap / (2 * arm_reach))
+        nominal = [arm_reach * np.cos(angle), arm_reach * np.sin(angle), BASE_STUD + BASE_HALF_Z]
+        base_pos, base_yaw = scatter(np.array(nominal), robot, rng, randomness)
         poses["base"] = (base_pos, yaw_quat(base_yaw))
         return poses

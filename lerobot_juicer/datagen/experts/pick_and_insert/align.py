@@ -9,7 +9,7 @@ import numpy as np
 from lerobot_juicer.datagen.experts.pick_and_insert.insert import insertion
 from lerobot_juicer.datagen.experts.pick_and_insert.workspace import PlaceStage, Workspace, backoff_direction
 from lerobot_juicer.datagen.experts.primitives.motions import cartesian_segment, with_gripper
-from lerobot_juicer.datagen.experts.primitives.placement import reaimed_placement
+from lerobot_juicer.datagen.experts.primitives.placement import leading_end, reaimed_placement
 from lerobot_juicer.datagen.recording.episode import PlanningFailed
 from lerobot_juicer.transforms import invert, make_pose
 
@@ -39,6 +39,7 @@ def aims(ws: Workspace, stage: PlaceStage) -> list[tuple[np.ndarray, np.ndarray]
         pl,
         ws.env.robot,
         ws.config.placement,
+        ws.vertices,
     )
     return [aim for aim in (upright, shifted_placement(ws, stage, measured)) if aim is not None]
 
@@ -71,9 +72,7 @@ def shifted_placement(
     pl = stage.placement
     axis = backoff_direction(pl.tcp_place, pl.tcp_preplace)
     planned_part = pl.tcp_place @ stage.held.tcp_from_part
-    vertices = np.asarray(ws.caster.mesh.vertices)
-    height = vertices @ (planned_part[:3, :3].T @ axis)  # along the insertion axis, part frame
-    tip = np.append(vertices[height <= height.min() + 1e-3].mean(axis=0), 1.0)
+    tip = invert(planned_part) @ np.append(leading_end(ws.vertices, planned_part, axis), 1.0)  # part frame
     shift = (planned_part @ tip - pl.tcp_place @ measured @ tip)[:3]
     place, pre = pl.tcp_place.copy(), pl.tcp_preplace.copy()
     place[:3, 3] += shift

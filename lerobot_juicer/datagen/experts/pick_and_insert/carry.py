@@ -29,6 +29,7 @@ def placements(ws: Workspace, held: HeldPart, gripper_q: float, q_seed: np.ndarr
         ws.checker,
         [q_seed],
         ws.config.placement,
+        ws.vertices,
     )
     if not found:
         raise PlanningFailed("no reachable, collision-free placement")

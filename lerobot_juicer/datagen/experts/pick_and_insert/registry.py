@@ -56,7 +56,13 @@ register_expert("round_table", ONE_LEG)(
     partial(
         AssemblySequenceExpert,
         parts={
-            "leg": {"reaim_heights": (0.018,)},
+            "leg": {
+                "reaim_heights": (0.018,),
+                "placement": replace(ONE_LEG.placement, pivot_at_leading_end=True),
+                # The stud's tip is 5 cm below where the leg is held: half a degree in the jaws is 0.4 mm
+                # there, half the hub's play.
+                "replan_tolerance": (0.0005, np.deg2rad(0.5)),
+            },
             # Lowered from 2 cm above the leg (its stud's tip 8 mm over the socket): held up by its knob
             # over a standing leg, a 5-DoF arm has little height to spare.
             "base": {

@@ -126,6 +126,11 @@ class Workspace:
         self.g_open = gripper_opening(env.robot, GRIPPER_OPEN[env.robot.gripper.kind])
         self.g_closed = gripper_opening(env.robot, GRIPPER_CLOSED)
 
+    @property
+    def vertices(self) -> np.ndarray:
+        """The held part's mesh vertices in its own frame."""
+        return np.asarray(self.caster.mesh.vertices)
+
     # ------------------------------------------------------------ measured state
     def part_pose(self, part: str) -> np.ndarray:
         pos, quat = self.env.part_poses()[part]

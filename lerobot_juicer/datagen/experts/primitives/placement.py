@@ -39,6 +39,9 @@ class PlacementConfig:
     approach_distance: float = 0.04  # m above the goal along the insertion axis
     release_height: float = 0.002  # m short of the assembled pose: the part settles the rest
     planar_tol: float = np.deg2rad(2.0)  # 5-DoF arms: largest turn of a goal into the arm's plane
+    # 5-DoF arms: the goal is turned into the arm's plane about the part's leading end (what must meet
+    # the hole's mouth) rather than its origin; a long part turned about its middle misses by millimetres.
+    pivot_at_leading_end: bool = False
 
 
 @dataclass(frozen=True)
@@ -64,6 +67,22 @@ def insertion_axis(assembly: Assembly, world_from_parent: np.ndarray) -> np.ndar
     return _nominal_goal(assembly, world_from_parent)[:3, 2]
 
 
+def leading_end(vertices: np.ndarray, part_pose: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """World point of a part at `part_pose` that meets its parent first when moved against `axis`: the
+    centre of its vertices (part frame) lowest along the insertion axis."""
+    height = vertices @ (part_pose[:3, :3].T @ axis)
+    tip = vertices[height <= height.min() + 1e-3].mean(axis=0)
+    return part_pose[:3, :3] @ tip + part_pose[:3, 3]
+
+
+def _pivot(
+    goal: np.ndarray, axis: np.ndarray, vertices: np.ndarray | None, cfg: PlacementConfig
+) -> np.ndarray:
+    if cfg.pivot_at_leading_end and vertices is not None:
+        return leading_end(vertices, goal, axis)
+    return goal[:3, 3]
+
+
 def placement_poses(
     world_from_goal: np.ndarray, part_from_tcp: np.ndarray, axis: np.ndarray, cfg: PlacementConfig
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -84,11 +103,12 @@ def feasible_placements(
     checker: CollisionChecker,
     seeds: list[np.ndarray],
     cfg: PlacementConfig,
+    vertices: np.ndarray | None = None,
 ) -> list[Placement]:
     """Reachable, collision-free placements, closest to the first seed first.
 
     At the place pose the held part may touch its parent (it is going into it); at the pre-place pose
-    only the grip itself touches.
+    only the grip itself touches. `vertices` (the held part's, in its frame) locate its leading end.
     """
     part_from_tcp = np.linalg.inv(held.tcp_from_part)
     inserting = CollisionQuery.allowing(held, (held.name, assembly.parent))
@@ -96,7 +116,9 @@ def feasible_placements(
     axis = insertion_axis(assembly, world_from_parent)
     out = []
     for goal in goal_part_poses(assembly, world_from_parent):
-        place = project_reachable(ik.robot, goal @ part_from_tcp, goal[:3, 3], cfg.planar_tol)
+        place = project_reachable(
+            ik.robot, goal @ part_from_tcp, _pivot(goal, axis, vertices, cfg), cfg.planar_tol
+        )
         if place is None:
             continue  # the cheap test first: most symmetric goals are out of a 5-DoF arm's reach
         place, pre = placement_poses(place @ np.linalg.inv(part_from_tcp), part_from_tcp, axis, cfg)
@@ -117,6 +139,7 @@ def reaimed_placement(
     planned: Placement,
     robot,
     cfg: PlacementConfig,
+    vertices: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """(place, pre-place) tcp poses that put a part held by a *measured* grasp where it belongs.
 
@@ -131,7 +154,9 @@ def reaimed_placement(
         return pose_distance(goal @ part_from_tcp, planned.tcp_place)[1]
 
     for goal in sorted(goal_part_poses(assembly, world_from_parent), key=rotation_from_planned)[:8]:
-        hand = project_reachable(robot, goal @ part_from_tcp, goal[:3, 3], cfg.planar_tol)
+        hand = project_reachable(
+            robot, goal @ part_from_tcp, _pivot(goal, axis, vertices, cfg), cfg.planar_tol
+        )
         if hand is not None:  # 5-DoF arms: the nearest goals may be a few degrees out of the arm's plane
             return placement_poses(hand @ np.linalg.inv(part_from_tcp), part_from_tcp, axis, cfg)
     return None
