@@ -1,10 +1,12 @@
 """Scripted-expert benchmark: success rate, episode length and planning time per robot × task.
 
     .venv/bin/python benchmarks/bench_experts.py --seeds 10 [--robots so100 koch] [--tasks peg_in_hole] [--screw]
+    .venv/bin/python benchmarks/bench_experts.py --seeds 10 --tasks round_table --robots so100 --per_seed
 
 Runs state-only envs (no rendering) through `ExpertProducer`, the path `juicer-demos` records with: an
 episode succeeds when its last frame has the part assembled, released and at rest. A `PlanningFailed`
-counts as a failed episode, reported separately.
+counts as a failed episode, reported separately. `--per_seed` also prints each episode's outcome: what the
+task's check found unmet at its end, or why no plan was found.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from lerobot_juicer.envs.env import JuicerEnv
 from lerobot_juicer.envs.robot_catalog import ROBOTS
 
 
-def run_cell(task: str, robot: str, seeds: int, noise: float, options: dict) -> dict:
+def run_cell(task: str, robot: str, seeds: int, noise: float, options: dict, per_seed: bool = False) -> dict:
     env = JuicerEnv(task=task, robot=robot, obs_type="state", task_options=options)
     seconds = type(env.task_impl).time_limit(**options)
     producer = ExpertProducer(ScriptedExpertFactory(task, noise), max_steps=int(seconds * env.options.fps))
@@ -31,12 +33,18 @@ def run_cell(task: str, robot: str, seeds: int, noise: float, options: dict) -> 
     for seed in range(seeds):
         try:
             episode = producer(env, seed)
-        except PlanningFailed:
+        except PlanningFailed as err:
             no_plan += 1
             ok.append(False)
             plan_times.append(producer._expert.planning_time)
+            if per_seed:
+                print(f"  {task} {robot} seed {seed}: no plan ({err})", flush=True)
             continue
         ok.append(episode.success)
+        if per_seed:
+            unmet = "; ".join(env.task_impl.unmet(env)) or "assembled, not let go or not at rest"
+            outcome = "success" if episode.success else unmet
+            print(f"  {task} {robot} seed {seed}: {len(episode)} frames, {outcome}", flush=True)
         lengths.append(len(episode))
         plan_times.append(producer._expert.planning_time)
     return {
@@ -57,6 +65,7 @@ def main() -> None:
     parser.add_argument("--tasks", nargs="+", default=list(EXPERTS))
     parser.add_argument("--noise", type=float, default=0.0)
     parser.add_argument("--screw", action="store_true", help="tasks with threads screwed (--env.screw=true)")
+    parser.add_argument("--per_seed", action="store_true", help="print every episode's outcome")
     args = parser.parse_args()
     options = {"screw": True} if args.screw else {}
     header = (
@@ -69,7 +78,7 @@ def main() -> None:
     print("-" * len(header))
     for task in args.tasks:
         for robot in args.robots:
-            r = run_cell(task, robot, args.seeds, args.noise, options)
+            r = run_cell(task, robot, args.seeds, args.noise, options, args.per_seed)
             print(
                 f"{task:<12} {robot:<6} {r['success']:>8.0%} {r['no_plan']:>8d} {r['length']:>9.0f} "
                 f"{r['plan_s']:>7.2f} {r['wall_s']:>7.0f}",
