@@ -274,8 +274,9 @@ def test_the_square_table_expert_skips_the_legs_already_in_and_inserts_the_one_l
 @pytest.mark.slow
 def test_the_round_table_expert_stands_the_leg_in_the_hub_and_sets_the_base_on_it():
     """Two pick-and-inserts with different grasps in one episode: the leg held across its middle and
-    stood stud first into the hub, then the base held by its knob and lowered onto the leg."""
-    env, expert, episode = _run("round_table", "so100", 0)
+    stood stud first into the hub, then the base held by its knob and lowered onto the leg. Seed 3's base
+    is reachable only by a grasp leaning away from the arm, the one an SO-100 can hold over the leg."""
+    env, expert, episode = _run("round_table", "so100", 3)
     assert episode.success, env.task_impl.unmet(env)
     assert env.info()["parts_assembled"] == 2
     leg, base = expert._experts

@@ -218,7 +218,9 @@ def test_round_part_grasps_spun_about_the_axis_land_in_a_5dof_arms_plane():
     caster = RayCaster(part_mesh(env.model, "leg"))
     sampled = grasp_candidates(caster, "leg", env.robot, np.random.default_rng(0), GraspConfig(n_points=300))
     spun = spun_into_arm_plane(sampled, world_from_leg)
-    assert 0.5 * len(sampled) < len(spun) <= len(sampled)
+    assert 0.5 * len(sampled) < len(spun) / 2 <= len(sampled)  # two turns per grasp that has them
+    down = [-(world_from_leg @ g.part_from_tcp)[2, 2] for g in spun]
+    assert all(first >= second for first, second in zip(down[::2], down[1::2], strict=True))
     centre = world_from_leg[:3, 3]
     lateral = np.cross([0.0, 0.0, 1.0], [centre[0], centre[1], 0.0] / np.hypot(*centre[:2]))
 
@@ -236,6 +238,26 @@ def test_round_part_grasps_spun_about_the_axis_land_in_a_5dof_arms_plane():
                 assert np.isclose(np.hypot(*a[:2]), np.hypot(*b[:2])) and np.isclose(a[2], b[2])
             assert np.isclose(g.part_from_tcp[2, 2], original.part_from_tcp[2, 2])
             assert g.width == original.width
+
+
+def test_a_standing_round_part_is_held_leaning_away_from_the_arm_or_towards_it():
+    """round_table's base stands on its stud: a 5-DoF arm's grasp of its knob, turned into the arm's
+    plane, may lean either way, and both are offered (which one is reachable differs between the pick
+    beside the arm and the place over a standing leg)."""
+    env = JuicerEnv(task="round_table", robot="so100", obs_type="state")
+    env.reset(seed=3)
+    world_from_base = pose_from_quat(*env.part_poses()["base"])
+    caster = RayCaster(part_mesh(env.model, "base"))
+    sampled = grasp_candidates(caster, "base", env.robot, np.random.default_rng(0), GraspConfig(n_points=400))
+    tilted = [g for g in sampled if -(world_from_base @ g.part_from_tcp)[2, 2] < np.cos(np.deg2rad(15.0))]
+    spun = spun_into_arm_plane(tilted, world_from_base)
+    assert len(spun) == 2 * len(tilted) > 0
+    centre = world_from_base[:3, 3]
+    radial = np.array([*centre[:2], 0.0]) / np.hypot(*centre[:2])
+    lean = np.array([(world_from_base @ g.part_from_tcp)[:3, 2] @ radial for g in spun])
+    assert np.all(lean[::2] * lean[1::2] < 0)  # each pair: one leans outwards, the other inwards
+    down = np.array([-(world_from_base @ g.part_from_tcp)[2, 2] for g in spun])
+    assert np.allclose(down[::2], down[1::2], atol=1e-6)
 
 
 def test_grasps_are_antipodal_and_put_the_fixed_jaw_on_the_face(peg_env):

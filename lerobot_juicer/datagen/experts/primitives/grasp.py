@@ -183,9 +183,10 @@ def spun_into_arm_plane(candidates: list[Grasp], world_from_part: np.ndarray) ->
 
     A 5-DoF arm holds only approaches in the vertical plane through its base and the hand, so nearly
     every sampled grasp of a lying leg is out of reach. A round part looks the same turned about its
-    own axis (the part's z axis through its origin), so each grasp can be turned to the angle that puts
-    its approach in that plane, the more downward of the two; grasps that no turn brings there are
-    dropped.
+    own axis (the part's z axis through its origin), so each grasp can be turned to the two angles that
+    put its approach in that plane, both kept, the more downward first; grasps that no turn brings there
+    are dropped. For a standing part the two lean the same amount, one away from the arm's base and one
+    towards it, and which of them the arm reaches can differ between the pick and the place.
     """
     if not candidates:
         return []
@@ -202,9 +203,10 @@ def spun_into_arm_plane(candidates: list[Grasp], world_from_part: np.ndarray) ->
     for i in np.flatnonzero(amplitude > np.abs(big_c) + 1e-9):
         base, half = np.arctan2(big_b[i], big_a[i]), np.arccos(-big_c[i] / amplitude[i])
         turns = [make_pose(np.zeros(3), rotation_about([0, 0, 1], base + sign * half)) for sign in (1, -1)]
-        turn = max(turns, key=lambda t: -(world_from_part[:3, :3] @ t[:3, :3] @ a[i])[2])
+        turns.sort(key=lambda t: (world_from_part[:3, :3] @ t[:3, :3] @ a[i])[2])
         g = candidates[i]
-        out.append(replace(g, part_from_tcp=turn @ g.part_from_tcp, contact=turn[:3, :3] @ g.contact))
+        for turn in turns:
+            out.append(replace(g, part_from_tcp=turn @ g.part_from_tcp, contact=turn[:3, :3] @ g.contact))
     return out
 
 
