@@ -403,6 +403,19 @@ def test_end_grasps_come_down_the_axis_onto_the_free_end_across_the_diameter():
         assert np.abs(closings @ closings[0]).min() < 0.1  # the yaws go round the axis
 
 
+def test_end_grasps_take_the_width_at_the_contact_line_not_the_widest_part():
+    """round_table's base turned by its knob (Ø14 mm) above a Ø56 mm disc: the jaw goes where the knob's
+    side is; a contact line in the disc, wider than the gripper takes, gives no grasp."""
+    env = JuicerEnv(task="round_table", robot="so100", obs_type="state")
+    caster = RayCaster(part_mesh(env.model, "base"))
+    down = np.array([0.0, 0.0, -1.0])  # the stud goes in downwards: grasped from the knob's top
+    on_knob = end_grasps(caster, "base", down, 0.012, env.robot, GraspConfig(), 8)
+    assert len(on_knob) == 8
+    assert all(np.isclose(g.width, 0.014, atol=1e-4) for g in on_knob)
+    assert end_grasps(caster, "base", down, 0.022, env.robot, GraspConfig(), 8) == []  # in the disc
+    assert end_grasps(caster, "base", down, 0.05, env.robot, GraspConfig(), 8) == []  # past its end
+
+
 def test_prismatic_motion_traces_a_line_with_fixed_orientation():
     start = make_pose([0.2, 0.0, 0.1], rotation_about([0, 1, 0], 0.5))
     poses = joint_motion_poses(start, JointMotion("prismatic", (0.0, 2.0, 0.0), 0.08), 10)

@@ -82,6 +82,17 @@ def part_mesh(model: mujoco.MjModel, part: str) -> trimesh.Trimesh:
     return body_mesh(model, model.body(PART_PREFIX + part).id)
 
 
+def section_radius(mesh: trimesh.Trimesh, axis: np.ndarray, at: float) -> float | None:
+    """The largest distance from the line through the origin along unit `axis` of the part's surface where
+    the plane `axis · x = at` cuts it (a round part's radius at that height: a base's knob, not its disc);
+    None where the plane misses the part."""
+    axis = np.asarray(axis, float)
+    points = trimesh.intersections.mesh_plane(mesh, axis, axis * at).reshape(-1, 3)
+    if not len(points):
+        return None
+    return float(np.max(np.linalg.norm(points - np.outer(points @ axis, axis), axis=1)))
+
+
 @dataclass(frozen=True)
 class SurfaceSamples:
     """Points on a part's surface with their outward normals (body frame)."""

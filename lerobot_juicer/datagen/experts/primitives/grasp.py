@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from lerobot_juicer.datagen.experts.primitives.collision import FINGERS, CollisionChecker, CollisionQuery
-from lerobot_juicer.datagen.experts.primitives.geometry import RayCaster, sample_surface
+from lerobot_juicer.datagen.experts.primitives.geometry import RayCaster, sample_surface, section_radius
 from lerobot_juicer.datagen.experts.primitives.motions import out_of_reach, project_reachable
 from lerobot_juicer.envs.ik import EndEffectorIK
 from lerobot_juicer.envs.robots import GripperKind, RobotSpec
@@ -160,16 +160,18 @@ def end_grasps(
     yaws: int,
 ) -> list[Grasp]:
     """Grasps of a round part from the end opposite `inward` (its axis, part frame, pointing away from
-    that end), approaching along `inward`, across the diameter, one per yaw about the axis.
+    that end), approaching along `inward`, across the diameter there, one per yaw about the axis; none
+    where the contact line is past the part's other end or the part is wider there than `cfg.max_width`.
 
     The contact line lies `depth` (m) below the end, the tcp the middle of `cfg.tcp_setback` behind it:
     the grasp a person takes to turn a leg caught by its thread, fingers on its top, clear of the hole.
     """
     inward = np.asarray(inward, float) / np.linalg.norm(inward)
-    vertices = np.asarray(mesh_caster.mesh.vertices)
-    along = vertices @ inward
-    radius = float(np.max(np.linalg.norm(vertices - np.outer(along, inward), axis=1)))
-    mid = inward * (float(along.min()) + depth)
+    height = float(np.min(np.asarray(mesh_caster.mesh.vertices) @ inward)) + depth
+    radius = section_radius(mesh_caster.mesh, inward, height)
+    if radius is None or 2 * radius > cfg.max_width:
+        return []
+    mid = inward * height
     setback = float(np.mean(cfg.tcp_setback)) * robot.gripper.finger_length
     base = perpendicular(inward)
     return [
