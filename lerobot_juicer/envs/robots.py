@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
@@ -65,6 +65,19 @@ class GripperSpec:
     q_range: tuple[float, float] = (-10.0, 100.0)
     force_limit: float = 5.0  # N (slide) or N·m (hinge) the gripper actuator can exert
     mass: float = 0.05
+
+    # The tool-centre point lies this share of the finger length out from the finger roots.
+    TCP_SHARE: ClassVar[float] = 0.6
+
+    @property
+    def tcp_from_roots(self) -> float:
+        """Metres from the finger roots to the tcp, along `approach`."""
+        return self.TCP_SHARE * self.finger_length
+
+    @property
+    def tips_past_tcp(self) -> float:
+        """Metres the fingertips reach past the tcp, along `approach`."""
+        return (1.0 - self.TCP_SHARE) * self.finger_length
 
 
 @dataclass(frozen=True)
@@ -148,10 +161,10 @@ class RobotSpec:
     # ---------------------------------------------------------------- geometry helpers
     @property
     def tcp_anchor(self) -> np.ndarray:
-        """Tool-centre point at the zero pose: between the finger pads, halfway along them."""
+        """Tool-centre point at the zero pose: between the finger pads, `GripperSpec.TCP_SHARE` along them."""
         g = self.gripper
         return np.asarray(self.joints[-1].anchor) + np.asarray(g.approach) * (
-            g.palm_offset + 0.6 * g.finger_length
+            g.palm_offset + g.tcp_from_roots
         )
 
     @property
@@ -337,7 +350,7 @@ def _add_gripper(spec: mujoco.MjSpec, wrist: mujoco.MjsBody, robot: RobotSpec, q
     )
     offset = g.closed_gap / 2 + g.finger_thickness / 2
     finger_mid = palm + approach * (g.finger_length / 2)
-    tcp = palm + approach * (0.6 * g.finger_length)
+    tcp = palm + approach * g.tcp_from_roots
     if g.kind is GripperKind.JAW:
         wrist.add_geom(
             name="fixed_jaw", pos=list(finger_mid - closing * offset), mass=g.mass / 2, **pad_kwargs

@@ -308,7 +308,7 @@ def press_link(ctx: SkillContext, link: str) -> None:
     centre = vertices.mean(axis=0)
     top = float(np.max(vertices @ -direction))
     contact = centre - direction * (top - float(centre @ -direction))
-    touch = contact - direction * 0.4 * ctx.robot.gripper.finger_length  # the tcp when the tips touch
+    touch = contact - direction * ctx.robot.gripper.tips_past_tcp  # the tcp when the tips touch
     start = touch - direction * cfg.press_clearance * ctx.scale
     depth = (joint.high - joint.value) * (1.0 + cfg.press_overshoot)
     ctx.checker.sync(ctx.env.data)

@@ -90,6 +90,58 @@ def test_the_expert_turns_a_caught_leg_home_with_re_grasps(robot, seed):
     assert not closed[-1]
 
 
+@pytest.mark.parametrize("robot", ["so100", "panda"])
+def test_the_open_hand_leaves_a_turned_leg_with_its_fingers_off_the_leg_top(robot):
+    """After a twist the open hand backs off along the leg's axis until the fingertips, as the model
+    builds them, are past the leg's top (Panda), or, where the arm runs out of reach first (an SO-100
+    pointing straight down), slides out between its jaws: either way no pad is left around the leg's top."""
+    from lerobot_juicer.datagen.experts.pick_and_insert.screw import _back_off, _clearing_distance
+    from lerobot_juicer.datagen.experts.pick_and_insert.workspace import Tools, Workspace
+    from lerobot_juicer.datagen.experts.primitives.grasp import end_grasps
+    from lerobot_juicer.envs.naming import ROBOT_PREFIX
+    from lerobot_juicer.testing.legged_table_states import stand_leg_over_socket
+
+    env = JuicerEnv(task="one_leg", robot=robot, obs_type="state", task_options={"screw": True})
+    env.reset(seed=0)
+    stand_leg_over_socket(env)
+    config = make_expert("one_leg").config
+    ws = Workspace(env, config, Tools.for_env(env, config), np.random.default_rng(0))
+    inward_part = np.array([0.0, 0.0, -1.0])  # the leg stands z up, its lower end in the socket
+    world_from_leg = ws.part_pose("leg")
+    inward, axis_point = world_from_leg[:3, :3] @ inward_part, world_from_leg[:3, 3]
+    top = float(np.max((ws.vertices @ world_from_leg[:3, :3].T + axis_point) @ -inward))
+    model, data = env.model, env.data
+    pads = [
+        i
+        for i in range(model.ngeom)
+        if model.geom(i).name.startswith(ROBOT_PREFIX) and model.geom(i).name.endswith(("jaw", "finger"))
+    ]
+    grid = np.stack(np.meshgrid(*[np.linspace(-1, 1, 5)] * 3), -1).reshape(-1, 3)  # points through a pad box
+    rises, slides = 0, 0
+    for depth in config.screw.grasp_depths:
+        for grasp in end_grasps(ws.caster, "leg", inward_part, depth, env.robot, config.grasp, 12):
+            tcp = grasp.tcp_target(world_from_leg)
+            q_end = ws.ik.reach(tcp, [ws.q_now()[:-1]])
+            if q_end is None:
+                continue
+            path = _back_off(ws, q_end, inward, _clearing_distance(ws, inward_part, grasp), grasp.width)
+            risen = float((tcp[:3, 3] - ws.ik.pose(path[-1])[:3, 3]) @ inward)
+            rises += risen >= _clearing_distance(ws, inward_part, grasp) - 1e-3
+            slides += risen < _clearing_distance(ws, inward_part, grasp) - 1e-3
+            data.qpos[env._qadr] = np.append(path[-1], ws.g_open)
+            mujoco.mj_forward(model, data)
+            for i in pads:
+                points = data.geom_xpos[i] + (grid * model.geom_size[i]) @ data.geom_xmat[i].reshape(3, 3).T
+                height = (points - axis_point) @ -inward
+                radial = np.linalg.norm(np.cross(points - axis_point, inward), axis=1)
+                around_top = (height < top - axis_point @ -inward + config.screw.tip_clearance - 2e-3) & (
+                    radial < grasp.width / 2 + 1e-3
+                )
+                assert not np.any(around_top), (robot, depth, risen)
+    assert rises + slides >= 6, (rises, slides)
+    assert (rises > 0) if robot == "panda" else (slides > 0), (rises, slides)
+
+
 @pytest.mark.slow
 def test_a_leg_the_thread_misses_is_picked_and_inserted_again():
     """Panda seed 2 lets the leg go leaning 13° on the socket's rim, past the thread's 10° catch: the

@@ -101,3 +101,20 @@ def test_a_user_mjcf_without_the_required_names_is_refused(tmp_path):
         load_robot_model(xml, robot)
     with pytest.raises(FileNotFoundError, match="does not exist"):
         load_robot_model(tmp_path / "missing.xml", robot)
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_the_fingertips_reach_tips_past_tcp_beyond_the_tcp_site(name):
+    """The planners' `GripperSpec.tips_past_tcp` is where the built fingers end, measured on the model."""
+    robot = ROBOTS[name]
+    model, data = _compiled(robot)
+    mujoco.mj_forward(model, data)  # zero pose: the jaws parallel, the tcp between them
+    tcp = data.site("tcp")
+    approach = tcp.xmat.reshape(3, 3)[:, 2]
+    pads = [model.geom(i) for i in range(model.ngeom) if model.geom(i).name.endswith(("jaw", "finger"))]
+    assert len(pads) == 2
+    reach = [
+        float((data.geom_xpos[p.id] + data.geom_xmat[p.id].reshape(3, 3)[:, 0] * p.size[0] - tcp.xpos) @ approach)
+        for p in pads
+    ]
+    np.testing.assert_allclose(reach, robot.gripper.tips_past_tcp, atol=1e-9)

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lerobot_juicer.datagen.experts.primitives.collision import CollisionQuery
-from lerobot_juicer.datagen.experts.primitives.grasp import end_grasps, feasible_grasps
+from lerobot_juicer.datagen.experts.primitives.grasp import Grasp, end_grasps, feasible_grasps
 from lerobot_juicer.datagen.experts.primitives.motions import (
     CartesianConfig,
     JointMotion,
@@ -53,7 +53,9 @@ class ScrewConfig:
     max_reinserts: int = 1  # picks and inserts again of a part let go where the thread does not catch it
     sweep_step: float = np.deg2rad(15.0)  # rad between the IK solves that size a grasp's room to turn
     twist: CartesianConfig = CartesianConfig(linear_speed=0.03, angular_speed=1.2)
-    backoff: float = 0.03  # m straight up after letting go, before the hand turns back
+    # m between the fingertips and the part's free end once the open hand has backed off along the part's
+    # axis, so that the next move cannot brush the part.
+    tip_clearance: float = 0.01
     # Shares of the grasp's pre-grasp distance tried in turn: a 5-DoF arm pointing straight down over a
     # standing leg runs out of reach a few centimetres above it.
     pregrasp_shares: tuple[float, ...] = (1.0, 0.5, 0.25, 0.1)
@@ -115,9 +117,7 @@ def twist(ws: Workspace, thread: Thread, to_go: float) -> list[np.ndarray]:
     target = best.grasp.tcp_target(world_from_part)
     approach = cartesian_segment(ws.ik, best.q_pregrasp, target, cfg.approach)
     q_end = turning[-1]
-    tcp_end = ws.ik.pose(q_end)
-    up = make_pose(tcp_end[:3, 3] - inward * screw.backoff, tcp_end[:3, :3])
-    backoff = cartesian_segment(ws.ik, q_end, up, cfg.approach, start=tcp_end, truncate=True)
+    leave = _back_off(ws, q_end, inward, _clearing_distance(ws, inward_part, best.grasp), best.grasp.width)
     return [
         ws.free_move(q0[:-1], best.q_pregrasp, ws.g_open, CollisionQuery()),
         with_gripper(approach, ws.g_open),
@@ -126,8 +126,48 @@ def twist(ws: Workspace, thread: Thread, to_go: float) -> list[np.ndarray]:
         hold(np.append(approach[-1], ws.g_closed), cfg.settle_steps),
         with_gripper(turning, ws.g_closed),
         gripper_segment(q_end, ws.g_closed, ws.g_open, cfg.gripper_steps),
-        with_gripper(backoff, ws.g_open),
+        with_gripper(leave, ws.g_open),
     ]
+
+
+def _clearing_distance(ws: Workspace, inward_part: np.ndarray, grasp: Grasp) -> float:
+    """How far (m) the open hand backs off along the part's axis until its fingertips are
+    `ScrewConfig.tip_clearance` past the part's free end: the grasp's tcp depth below that end plus the
+    fingertips' reach past the tcp. The hand turned with the part, so the depth is the grasp's own."""
+    free_end = float(np.min(ws.vertices @ inward_part))
+    tcp_depth = float(grasp.part_from_tcp[:3, 3] @ inward_part) - free_end
+    return tcp_depth + ws.env.robot.gripper.tips_past_tcp + ws.config.screw.tip_clearance
+
+
+def _back_off(
+    ws: Workspace, q_end: np.ndarray, inward: np.ndarray, distance: float, width: float
+) -> np.ndarray:
+    """The open hand's way off a part it has turned: `distance` back along the part's axis (world
+    `inward`) or as far as the arm gets; where that leaves the fingertips beside the part's end (a 5-DoF
+    arm pointing straight down runs out of reach a few centimetres up), it slides out sideways between its
+    open jaws, along the jaw normal, until they are clear of the part's `width` there."""
+    cfg = ws.config
+    tcp_end = ws.ik.pose(q_end)
+    up = make_pose(tcp_end[:3, 3] - inward * distance, tcp_end[:3, :3])
+    rise = cartesian_segment(ws.ik, q_end, up, cfg.approach, start=tcp_end, truncate=True)
+    top = ws.ik.pose(rise[-1])
+    if float((tcp_end[:3, 3] - top[:3, 3]) @ inward) >= distance - 1e-3:
+        return rise
+    normal = top[:3, 1]  # tcp y: across the jaws' faces, the open side between them
+    out = width / 2 + ws.env.robot.gripper.finger_width / 2 + cfg.screw.tip_clearance
+    slides = [
+        cartesian_segment(
+            ws.ik,
+            rise[-1],
+            make_pose(top[:3, 3] + sign * out * normal, top[:3, :3]),
+            cfg.approach,
+            start=top,
+            truncate=True,
+        )
+        for sign in (1.0, -1.0)
+    ]
+    slide = max(slides, key=lambda seg: float(np.linalg.norm(ws.ik.pose(seg[-1])[:3, 3] - top[:3, 3])))
+    return np.concatenate([rise, slide[1:]])
 
 
 def _room(ws: Workspace, q_grasp: np.ndarray, motion: JointMotion) -> float:

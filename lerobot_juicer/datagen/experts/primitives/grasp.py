@@ -249,13 +249,13 @@ def gripper_opening(robot: RobotSpec, real: float) -> float:
 
 def open_gap(robot: RobotSpec, real: float) -> float:
     """Distance (m) between the finger pads at the tcp for a real-unit gripper command: the widest part
-    the open gripper straddles. A jaw swings about its root, so its gap at the tcp (0.6 of the finger
-    length out) grows with the sine of its angle, up to a right angle."""
+    the open gripper straddles. A jaw swings about its root, so its gap at the tcp grows with the sine of
+    its angle, up to a right angle."""
     g = robot.gripper
     q = gripper_opening(robot, real)
     if g.kind is GripperKind.PARALLEL:
         return g.closed_gap + 2.0 * q
-    return g.closed_gap + 0.6 * g.finger_length * float(np.sin(np.clip(q, 0.0, np.pi / 2)))
+    return g.closed_gap + g.tcp_from_roots * float(np.sin(np.clip(q, 0.0, np.pi / 2)))
 
 
 @dataclass(frozen=True)
