@@ -149,8 +149,9 @@ def _back_off(
     cfg = ws.config
     tcp_end = ws.ik.pose(q_end)
     up = make_pose(tcp_end[:3, 3] - inward * distance, tcp_end[:3, :3])
-    rise = cartesian_segment(ws.ik, q_end, up, cfg.approach, start=tcp_end, truncate=True)
-    top = ws.ik.pose(rise[-1])
+    rise = cartesian_segment(ws.ik, q_end, up, cfg.approach, start=tcp_end, truncate=True)  # may be empty
+    q_top = rise[-1] if len(rise) else q_end
+    top = ws.ik.pose(q_top)
     if float((tcp_end[:3, 3] - top[:3, 3]) @ inward) >= distance - 1e-3:
         return rise
     normal = top[:3, 1]  # tcp y: across the jaws' faces, the open side between them
@@ -158,7 +159,7 @@ def _back_off(
     slides = [
         cartesian_segment(
             ws.ik,
-            rise[-1],
+            q_top,
             make_pose(top[:3, 3] + sign * out * normal, top[:3, :3]),
             cfg.approach,
             start=top,
@@ -166,8 +167,11 @@ def _back_off(
         )
         for sign in (1.0, -1.0)
     ]
-    slide = max(slides, key=lambda seg: float(np.linalg.norm(ws.ik.pose(seg[-1])[:3, 3] - top[:3, 3])))
-    return np.concatenate([rise, slide[1:]])
+
+    def reach(seg: np.ndarray) -> float:
+        return float(np.linalg.norm(ws.ik.pose(seg[-1])[:3, 3] - top[:3, 3])) if len(seg) else 0.0
+
+    return np.concatenate([rise, max(slides, key=reach)])  # segments start after their first pose
 
 
 def _room(ws: Workspace, q_grasp: np.ndarray, motion: JointMotion) -> float:
