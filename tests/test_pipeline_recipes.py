@@ -114,6 +114,7 @@ def test_the_paper_preset_takes_juicers_sizes_and_horizon_per_furniture_task():
     expected = {
         "one_leg": (50, 150, 50, 100.0),
         "round_table": (50, 700, 50, 200.0),
+        "lamp": (50, 200, 50, 200.0),
         "square_table": (50, 400, 50, 400.0),
     }
     for task, sizes in expected.items():

@@ -209,15 +209,15 @@ class JuicerEnvConfig(EnvConfig):
 @EnvConfig.register_subclass("juicer_assembly")
 @dataclass
 class JuicerAssemblyEnvConfig(JuicerEnvConfig):
-    """JUICER's assembly world: one task (`peg_in_hole`, `one_leg`, `round_table`, `square_table`) per
-    config."""
+    """JUICER's assembly world: one task (`peg_in_hole`, `one_leg`, `round_table`, `lamp`, `square_table`)
+    per config."""
 
     family: ClassVar[str] = "assembly"
-    # Task name: peg_in_hole, one_leg, round_table or square_table (the gym id juicer/<Task>-v0 is derived from it).
+    # Task name: peg_in_hole, one_leg, round_table, lamp or square_table (the gym id juicer/<Task>-v0 is derived from it).
     task: str | None = "peg_in_hole"
     # Total clearance between a part and its socket, metres (1–2 mm is tight).
     clearance: float = 0.0015
-    # Parts go in only as they are turned, as FurnitureSim's threads (one_leg, round_table,
+    # Parts go in only as they are turned, as FurnitureSim's threads (one_leg, round_table, lamp,
     # square_table); false: straight insertion.
     screw: bool = False
 

@@ -80,14 +80,14 @@ PRESETS["quick_pixels"] = replace(
 class PipelineEnvConfig:
     """The simulated task and arm (`--env.task`, `--env.robot`); the preset sets observations and sizes."""
 
-    # juicer: an assembly task (peg_in_hole, one_leg, round_table, square_table); scalingup: a tabletop
+    # juicer: an assembly task (peg_in_hole, one_leg, round_table, lamp, square_table); scalingup: a tabletop
     # domain (balance, catapult, transport, mailbox, drawer), task or comma-separated list of one domain.
     # None: the recipe's default.
     task: str | None = None
     # Robot (so100, so101, koch, panda).
     robot: str = "so100"
-    # juicer: the furniture's legs are screwed home, as in FurnitureSim and JUICER (one_leg, round_table,
-    # square_table).
+    # juicer: the furniture's threaded parts are screwed home, as in FurnitureSim and JUICER (one_leg,
+    # round_table, lamp, square_table).
     screw: bool = False
 
     def __post_init__(self):

@@ -27,7 +27,7 @@ def _run(task: str, robot: str, seed: int, **kw):
 def test_registry_covers_the_tasks_and_rejects_unknown_ones():
     assert set(tasks_of("assembly")) <= set(EXPERTS)
     with pytest.raises(ValueError, match="peg_in_hole.*one_leg|one_leg.*peg_in_hole"):
-        make_expert("lamp")
+        make_expert("sofa")
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -333,3 +333,14 @@ def test_the_round_table_expert_stands_the_leg_in_the_hub_and_sets_the_base_on_i
     assert env.info()["parts_assembled"] == 2
     leg, base = expert._experts
     assert leg.config.grasp != base.config.grasp and base.config.reaim_heights == ()
+
+
+@pytest.mark.slow
+def test_the_lamp_expert_stands_the_rolling_bulb_in_the_socket_and_sets_the_shade_over_it():
+    """The bulb lying on its side is held across its middle and stood stud first into the cap's socket;
+    then the shade is taken by its finial and set down over the bulb, where it rests on the cap's rim."""
+    env, expert, episode = _run("lamp", "so100", 0)
+    assert episode.success, env.task_impl.unmet(env)
+    assert env.info()["parts_assembled"] == 2
+    bulb, shade = expert._experts
+    assert bulb.config.grasp != shade.config.grasp and shade.config.reaim_heights == ()

@@ -11,6 +11,7 @@ from lerobot_juicer.envs.env import JuicerEnv
 from lerobot_juicer.envs.registration import gym_id, register_gym_envs
 from lerobot_juicer.envs.robot_catalog import ROBOTS
 from lerobot_juicer.envs.tasks import TASKS, get_task_class, tasks_of
+from lerobot_juicer.envs.tasks.assembly import Symmetry
 from lerobot_juicer.envs.tasks.base import PART_PREFIX
 from lerobot_juicer.envs.tasks.tabletop import domains
 from lerobot_juicer.testing.assembly_states import put_at_assembled_pose
@@ -138,8 +139,11 @@ def test_success_detector_true_when_assembled_false_when_displaced_or_rotated(ta
     assert put_at_assembled_pose(env, assembly, offset=(0.004, 0, 0))["is_success"]  # within 5 mm
     for offset in [(0.01, 0, 0), (0, 0.01, 0), (0, 0, 0.01)]:
         assert not put_at_assembled_pose(env, assembly, offset=offset)["is_success"], offset
-    assert not put_at_assembled_pose(env, assembly, rot_about_x_deg=30)["is_success"]
-    assert put_at_assembled_pose(env, assembly, rot_about_x_deg=10)["is_success"]  # cos 10° > 0.94
+    if assembly.symmetry is Symmetry.ANY:  # position only, as FurnitureSim's lamp hood
+        assert put_at_assembled_pose(env, assembly, rot_about_x_deg=30)["is_success"]
+    else:
+        assert not put_at_assembled_pose(env, assembly, rot_about_x_deg=30)["is_success"]
+        assert put_at_assembled_pose(env, assembly, rot_about_x_deg=10)["is_success"]  # cos 10° > 0.94
 
 
 def test_unmet_names_the_failing_condition_with_its_measure():

@@ -114,7 +114,10 @@ def test_the_fingertips_reach_tips_past_tcp_beyond_the_tcp_site(name):
     pads = [model.geom(i) for i in range(model.ngeom) if model.geom(i).name.endswith(("jaw", "finger"))]
     assert len(pads) == 2
     reach = [
-        float((data.geom_xpos[p.id] + data.geom_xmat[p.id].reshape(3, 3)[:, 0] * p.size[0] - tcp.xpos) @ approach)
+        float(
+            (data.geom_xpos[p.id] + data.geom_xmat[p.id].reshape(3, 3)[:, 0] * p.size[0] - tcp.xpos)
+            @ approach
+        )
         for p in pads
     ]
     np.testing.assert_allclose(reach, robot.gripper.tips_past_tcp, atol=1e-9)

@@ -90,6 +90,7 @@ AUTO_ANNOTATION: dict[str, AutoAnnotationConfig] = {
     "one_leg": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04, grasps=False),
     "square_table": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04, grasps=False),
     "round_table": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04, grasps=False),
+    "lamp": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04, grasps=False),
 }
 
 

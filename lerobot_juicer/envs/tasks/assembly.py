@@ -31,6 +31,7 @@ class Symmetry(StrEnum):
     AXIAL = "axial"  # any rotation about the part's z axis looks the same (a round leg)
     SQUARE = "square"  # quarter turns about z look the same (a square peg)
     CYLINDER = "cylinder"  # a plain round rod: any turn about z, and either end first
+    ANY = "any"  # position only, any orientation (FurnitureSim's lamp hood); placed upright, any turn about z
 
 
 @dataclass(frozen=True)
@@ -41,7 +42,8 @@ class Assembly:
     Pose thresholds default to FurnitureSim's: 5 mm per axis and a rotation cosine of at least 0.94. At
     rest means linear speed at most `rest_speed` (m/s) and angular speed at most `rest_spin` (rad/s): a
     part settled in its parent jitters below 1 mm/s and 0.03 rad/s, one still dropping after release
-    moves at several cm/s.
+    moves at several cm/s. An assembly with `after` (the child of an earlier assembly) counts only once
+    that one does, as FurnitureSim's lamp hood counts only over a screwed bulb.
     """
 
     child: str
@@ -53,6 +55,7 @@ class Assembly:
     rot_cos_tol: float = 0.94
     rest_speed: float = 0.01
     rest_spin: float = 0.1
+    after: str | None = None
 
 
 class AssemblyTask(Task):
@@ -73,6 +76,13 @@ class AssemblyTask(Task):
         if not 0.0 < clearance < 0.01:
             raise ValueError(f"clearance must be in (0, 0.01) m, got {clearance}")
         self.clearance = clearance
+        earlier: list[str] = []
+        for a in self.assemblies:
+            if a.after is not None and a.after not in earlier:
+                raise ValueError(
+                    f"{a.child} is assembled after {a.after!r}, which is not an earlier child: {earlier}"
+                )
+            earlier.append(a.child)
         threads = self.thread_specs() if screw else []
         if screw and not threads:
             screwed = [
@@ -104,13 +114,16 @@ class AssemblyTask(Task):
     def assembled(self, model: mujoco.MjModel, data: mujoco.MjData, robot_geoms: np.ndarray) -> list[bool]:
         """One flag per assembly, in order: the child in place, untouched by the geoms flagged in
         `robot_geoms` (a boolean mask over the model's geoms) and at rest."""
-        return [
-            in_place(model, data, a)
-            and at_rest(model, data, a)
-            and not touches(model, data, a.child, robot_geoms)
-            and self.screwed_home(data, a)
-            for a in self.assemblies
-        ]
+        done: dict[str, bool] = {}
+        for a in self.assemblies:  # an `after` names an earlier assembly (checked when the task is made)
+            done[a.child] = (
+                (a.after is None or done[a.after])
+                and in_place(model, data, a)
+                and at_rest(model, data, a)
+                and not touches(model, data, a.child, robot_geoms)
+                and self.screwed_home(data, a)
+            )
+        return list(done.values())
 
     def screwed_home(self, data: mujoco.MjData, a: Assembly) -> bool:
         """A pair joined by threads is assembled only with a thread turned home; other pairs always pass."""
@@ -129,8 +142,19 @@ class AssemblyTask(Task):
     def unmet(self, env: JuicerEnv) -> list[str]:
         """Each assembly's first unmet condition, in `assembled`'s order, with its measure."""
         reasons = []
+        done = dict(
+            zip(
+                (a.child for a in self.assemblies),
+                self.assembled(env.model, env.data, env.robot_geoms),
+                strict=True,
+            )
+        )
         for a in self.assemblies:
             reason = unmet_condition(env.model, env.data, a, env.robot_geoms)
+            if reason is None and a.after is not None and not done[a.after]:
+                reason = (
+                    f"{a.child} in place on {a.parent} but {a.after} is not assembled yet (it goes first)"
+                )
             if reason is None and not self.screwed_home(env.data, a):
                 to_go = [go for _, go in self.threads.joining(env.data, a.child, a.parent) if go is not None]
                 reason = f"{a.child} in place on {a.parent} but not screwed home: " + (
@@ -211,6 +235,8 @@ def rotation_cosine(q_actual: np.ndarray, q_target: np.ndarray, symmetry: Symmet
         return float(ra[:, 2] @ rt[:, 2])
     if symmetry is Symmetry.CYLINDER:
         return float(abs(ra[:, 2] @ rt[:, 2]))
+    if symmetry is Symmetry.ANY:
+        return 1.0
     candidates = [0.0] if symmetry is Symmetry.NONE else [0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi]
     best = -1.0
     for yaw in candidates:

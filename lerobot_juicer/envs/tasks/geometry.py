@@ -118,22 +118,56 @@ def add_ring_socket(
     rgba,
     segments: int = 12,
     mass: float | None = None,
+    top_inner_radius: float | None = None,
 ) -> None:
-    """A ring of `segments` boxes whose inner faces are tangent to a circle of `inner_radius`.
+    """A ring of `segments` boxes whose inner faces are tangent to a circle of `inner_radius`; with
+    `top_inner_radius` the inner faces lean in (or out) to that radius at the top: a frustum shell.
 
     The boxes overlap at their corners so that a cylinder cannot slip between them.
     """
     cx, cy, cz = center
-    half_chord = (inner_radius + wall) * np.tan(np.pi / segments) * 1.05
-    r_mid = inner_radius + wall / 2
+    top = inner_radius if top_inner_radius is None else top_inner_radius
+    lean = np.arctan2(inner_radius - top, height)  # rad from vertical, inward going up when positive
+    half_chord = (max(inner_radius, top) + wall) * np.tan(np.pi / segments) * 1.05
+    r_mid = (inner_radius + top) / 2 + wall / (2 * np.cos(lean))
+    tilt = (np.cos(-lean / 2), 0.0, np.sin(-lean / 2), 0.0)  # about the box's tangent (local y) axis
     for k in range(segments):
         a = 2 * np.pi * k / segments
-        quat = (np.cos(a / 2), 0.0, 0.0, np.sin(a / 2))
+        yaw = (np.cos(a / 2), 0.0, 0.0, np.sin(a / 2))
         add_box(
             body,
-            (wall / 2, half_chord, height / 2),
+            (wall / 2, half_chord, np.hypot(height, inner_radius - top) / 2),
             (cx + r_mid * np.cos(a), cy + r_mid * np.sin(a), cz + height / 2),
-            quat=quat,
+            quat=quat_mul(yaw, tilt),
             rgba=rgba,
             mass=mass,
         )
+
+
+def add_sphere(
+    body: mujoco.MjsBody, radius: float, pos=(0, 0, 0), rgba=None, mass: float | None = None
+) -> mujoco.MjsGeom:
+    """A sphere with the parts' friction (as `add_box`)."""
+    import mujoco
+
+    geom = body.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_SPHERE,
+        size=[radius, 0, 0],
+        pos=list(pos),
+        friction=PART_FRICTION,
+        condim=4,
+    )
+    if rgba is not None:
+        geom.rgba = list(rgba)
+    if mass is not None:
+        geom.mass = mass
+    return geom
+
+
+def quat_mul(a, b) -> np.ndarray:
+    """The product a·b of two (w, x, y, z) quaternions."""
+    import mujoco
+
+    out = np.zeros(4)
+    mujoco.mju_mulQuat(out, np.asarray(a, float), np.asarray(b, float))
+    return out

@@ -15,7 +15,7 @@ import numpy as np
 
 from lerobot_juicer.envs.tasks.assembly import Assembly, AssemblyTask, Symmetry
 from lerobot_juicer.envs.tasks.base import RANDOMNESS_SCALE, PartInfo, Randomness, scatter, yaw_quat
-from lerobot_juicer.envs.tasks.geometry import add_box, add_cylinder, add_part_body, add_ring_socket
+from lerobot_juicer.envs.tasks.geometry import add_box, add_cylinder, add_part_body, add_ring_socket, quat_mul
 from lerobot_juicer.envs.tasks.screw import Thread
 
 if TYPE_CHECKING:
@@ -148,7 +148,7 @@ def lying_leg(
     lying = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])  # axis along world −y
     # Diagonal to the arm's reach, not along it: a 5-DoF wrist that picks a leg pointing straight away
     # from its base needs a half turn of wrist roll to stand it up, beyond the SO arms' range.
-    return pos, _mul(yaw_quat(yaw + LEG_YAW + turn), lying)
+    return pos, quat_mul(yaw_quat(yaw + LEG_YAW + turn), lying)
 
 
 def lying_leg_y(
@@ -165,15 +165,32 @@ def lying_leg_y(
     )
 
 
+def beside_lying_leg(
+    robot: RobotSpec,
+    rng: np.random.Generator,
+    randomness: Randomness,
+    x: float,
+    front_edge: float,
+    half_length: float,
+    leg_radius: float,
+    radius: float,
+    height: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A round part of `radius` standing with its origin at `height`, on the arc through the nominal
+    centre of a `lying_leg` (at `x`, same extents) about the arm's base, so as far out as the leg wherever
+    the arm's reach band is; turned away from the tabletop until `LEG_ROOM` is left between them at any
+    heading and scatter of either. Scattered as the leg is."""
+    frac, _ = RANDOMNESS_SCALE[randomness]
+    leg_nominal = np.array([x, lying_leg_y(robot, randomness, front_edge, half_length, leg_radius)])
+    gap = half_length + leg_radius + LEG_ROOM + radius + 2 * frac * robot.workspace_radius
+    arm_reach = float(np.linalg.norm(leg_nominal))
+    angle = np.arctan2(leg_nominal[1], leg_nominal[0]) - 2 * np.arcsin(gap / (2 * arm_reach))
+    nominal = [arm_reach * np.cos(angle), arm_reach * np.sin(angle), height]
+    pos, yaw = scatter(np.array(nominal), robot, rng, randomness)
+    return pos, yaw_quat(yaw)
+
+
 def leg_half_width(yaw_deg: float, half_length: float = LEG_HALF_LENGTH, radius: float = LEG_RADIUS) -> float:
     """A lying leg's largest half extent along the tabletop's depth (y), over its scattered headings."""
     headings = LEG_YAW + np.deg2rad(np.linspace(-yaw_deg, yaw_deg, 181))
     return float(np.max(half_length * np.abs(np.sin(headings)) + radius * np.abs(np.cos(headings))))
-
-
-def _mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    import mujoco
-
-    out = np.zeros(4)
-    mujoco.mju_mulQuat(out, a, b)
-    return out

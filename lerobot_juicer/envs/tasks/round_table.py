@@ -16,16 +16,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lerobot_juicer.envs.tasks.assembly import Assembly, AssemblyTask, Symmetry
-from lerobot_juicer.envs.tasks.base import (
-    RANDOMNESS_SCALE,
-    PartInfo,
-    Randomness,
-    register_task,
-    scatter,
-    yaw_quat,
-)
+from lerobot_juicer.envs.tasks.base import PartInfo, Randomness, register_task
 from lerobot_juicer.envs.tasks.geometry import add_box, add_cylinder, add_part_body, add_ring_socket
-from lerobot_juicer.envs.tasks.legged_table import LEG_ROOM, WOOD, lying_leg, lying_leg_y
+from lerobot_juicer.envs.tasks.legged_table import WOOD, beside_lying_leg, lying_leg
 from lerobot_juicer.envs.tasks.one_leg import SOCKET_AT
 from lerobot_juicer.envs.tasks.screw import Thread
 
@@ -147,15 +140,7 @@ class RoundTable(AssemblyTask):
         poses["leg"] = lying_leg(
             robot, rng, randomness, c[0], front_edge, half_length=reach, radius=LEG_RADIUS, turn=np.pi
         )
-        # The base on the arc through the leg's nominal centre about the arm's base (as far out as the leg,
-        # wherever the arm's reach band is), turned away from the tabletop until LEG_ROOM is left between
-        # them at any heading and scatter of either.
-        frac, _ = RANDOMNESS_SCALE[randomness]
-        leg_nominal = np.array([c[0], lying_leg_y(robot, randomness, front_edge, reach, LEG_RADIUS)])
-        gap = reach + LEG_RADIUS + LEG_ROOM + BASE_RADIUS + 2 * frac * robot.workspace_radius
-        arm_reach = float(np.linalg.norm(leg_nominal))
-        angle = np.arctan2(leg_nominal[1], leg_nominal[0]) - 2 * np.arcsin(gap / (2 * arm_reach))
-        nominal = [arm_reach * np.cos(angle), arm_reach * np.sin(angle), BASE_STUD + BASE_HALF_Z]
-        base_pos, base_yaw = scatter(np.array(nominal), robot, rng, randomness)
-        poses["base"] = (base_pos, yaw_quat(base_yaw))
+        poses["base"] = beside_lying_leg(
+            robot, rng, randomness, c[0], front_edge, reach, LEG_RADIUS, BASE_RADIUS, BASE_STUD + BASE_HALF_Z
+        )
         return poses

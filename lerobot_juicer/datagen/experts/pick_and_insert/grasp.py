@@ -38,7 +38,7 @@ def grasp_groups(ws: Workspace) -> list[tuple[list, int]]:
     part = ws.assembly.child
     robot = ws.env.robot
     world_from_part = ws.part_pose(part)
-    round_part = ws.assembly.symmetry in (Symmetry.AXIAL, Symmetry.CYLINDER)
+    round_part = ws.assembly.symmetry in (Symmetry.AXIAL, Symmetry.CYLINDER, Symmetry.ANY)
 
     def sample(grasp_cfg: GraspConfig) -> list:
         candidates = grasp_candidates(ws.caster, part, robot, ws.rng, grasp_cfg)

@@ -74,6 +74,25 @@ register_expert("round_table", ONE_LEG)(
     )
 )
 
+# The bulb stood up stud down as round_table's leg (its stud's tip 1.8 cm from where it is held); then the
+# shade held by its finial as the base by its knob, let go just over the cap's rim, where it settles.
+register_expert("lamp", ONE_LEG)(
+    partial(
+        AssemblySequenceExpert,
+        parts={
+            "bulb": {
+                "reaim_heights": (0.01,),
+                "placement": replace(ONE_LEG.placement, pivot_at_leading_end=True),
+            },
+            "shade": {
+                "grasp": TOP_GRASP,
+                "placement": PlacementConfig(approach_distance=0.03, release_height=0.004),
+                "reaim_heights": (),
+            },
+        },
+    )
+)
+
 
 def make_expert(task: str, noise: float = 0.0, **overrides: Any) -> Expert:
     """The registered expert of `task`; `noise` adds smooth detours, `overrides` replace config fields.

@@ -31,6 +31,7 @@ SYMMETRY_ROTATIONS: dict[Symmetry, list[np.ndarray]] = {
     Symmetry.SQUARE: _turns(np.arange(4) * np.pi / 2),
     Symmetry.AXIAL: _turns(np.arange(120) * 2 * np.pi / 120),
     Symmetry.CYLINDER: _turns(np.arange(90) * 2 * np.pi / 90, end_over_end=True),
+    Symmetry.ANY: _turns(np.arange(120) * 2 * np.pi / 120),  # set down upright, at any turn about z
 }
 
 
