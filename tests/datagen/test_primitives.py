@@ -13,7 +13,7 @@ from lerobot_juicer.datagen.experts.primitives.collision import (
     CollisionQuery,
     HeldPart,
 )
-from lerobot_juicer.datagen.experts.primitives.geometry import RayCaster, part_mesh
+from lerobot_juicer.datagen.experts.primitives.geometry import RayCaster, handle_mesh, part_mesh
 from lerobot_juicer.datagen.experts.primitives.grasp import (
     GraspConfig,
     end_grasps,
@@ -258,6 +258,36 @@ def test_a_standing_round_part_is_held_leaning_away_from_the_arm_or_towards_it()
     assert np.all(lean[::2] * lean[1::2] < 0)  # each pair: one leans outwards, the other inwards
     down = np.array([-(world_from_base @ g.part_from_tcp)[2, 2] for g in spun])
     assert np.allclose(down[::2], down[1::2], atol=1e-6)
+
+
+def test_a_grasp_with_a_handle_takes_the_part_by_that_geom_only():
+    """The lamp's shade: drawn anywhere, some grasps take it elsewhere (its wall, its spokes: a finger
+    inside the shade, where the bulb goes); drawn on its finial, every contact line lies within the finial."""
+    from lerobot_juicer.envs.tasks.lamp import FINIAL, FINIAL_HALF, FINIAL_RADIUS
+
+    env = JuicerEnv(task="lamp", robot="so100", obs_type="state")
+    env.reset(seed=0)
+    caster = RayCaster(part_mesh(env.model, "shade"))
+    finial = env.model.geom(FINIAL)
+    centre = finial.pos  # the finial in the shade's frame
+
+    def inside_finial(g) -> bool:
+        offset = g.contact - centre
+        return abs(offset[2]) <= FINIAL_HALF + 1e-6 and np.hypot(*offset[:2]) <= FINIAL_RADIUS + 1e-6
+
+    anywhere = grasp_candidates(
+        caster, "shade", env.robot, np.random.default_rng(0), GraspConfig(n_points=1500)
+    )
+    assert any(not inside_finial(g) for g in anywhere)
+    handle = handle_mesh(env.model, "shade", FINIAL)
+    held = grasp_candidates(
+        caster, "shade", env.robot, np.random.default_rng(0), GraspConfig(n_points=300), surface=handle
+    )
+    assert held and all(inside_finial(g) for g in held)
+    with pytest.raises(
+        ValueError, match="part 'shade' has no geom 'knob' to hold it by; its named geoms: finial"
+    ):
+        handle_mesh(env.model, "shade", "knob")
 
 
 def test_grasps_are_antipodal_and_put_the_fixed_jaw_on_the_face(peg_env):

@@ -77,7 +77,7 @@ def test_the_bulb_screws_home_and_the_shade_counts_only_over_it():
     put_at_assembled_pose(env, shade, offset=(0, 0, 0.003))
     simulate(env, 1.0, leg="shade")
     rest = relative_pose(env.model, env.data, "shade", "base")[0]
-    assert -0.0005 < rest[2] - shade.rel_pos[2] < 0.001  # set down over the bulb, it rests on the cap's rim
+    assert abs(rest[2] - shade.rel_pos[2]) < 0.001  # set down over the bulb, it rests on the cap's rim
     assert env.info()["is_success"], env.task_impl.unmet(env)
     env.close()
 

@@ -13,8 +13,7 @@ the bulb will be. Set down over the bulb it rests on the cap's rim, and, as Furn
 position only and only once the bulb is in.
 
 Departure from FurnitureSim: its base starts loose and its scripted expert first pushes it into the
-fixture's corner; here it starts there (its square foot against both walls, so a twist of the bulb cannot
-turn it).
+fixture; here it starts there, its square foot between the U's walls.
 """
 
 from __future__ import annotations
@@ -43,9 +42,9 @@ if TYPE_CHECKING:
 
 # FurnitureSim's lamp at about half scale (foot 85 mm square, cap Ø78 mm, bulb glass Ø60 mm there).
 # The base: origin at the foot's centre; a square foot, a neck, and a cap that is a ring round the socket.
-FOOT_HALF = (0.021, 0.021, 0.006)
-NECK_RADIUS, NECK_HALF = 0.008, 0.007
-CAP_RADIUS, CAP_HEIGHT = 0.018, 0.012  # the socket is as deep as the cap is high; the neck is its floor
+FOOT_HALF = (0.021, 0.021, 0.005)
+NECK_RADIUS, NECK_HALF = 0.008, 0.008
+CAP_RADIUS, CAP_HEIGHT = 0.0195, 0.012  # the socket is as deep as the cap is high; the neck is its floor
 # The cap's 16 boxes: corners at CAP_RADIUS, flats at this radius (corners at 1.0216 × the flats' radius).
 CAP_FLATS = CAP_RADIUS / 1.0216
 CAP_FLOOR = FOOT_HALF[2] + 2 * NECK_HALF  # above the base's origin
@@ -60,13 +59,17 @@ GLASS_AT = (
 )  # the sphere's centre, overlapping the neck
 SEATED = 0.0005  # m the screwed stud's tip stays above the socket's floor
 # The shade: origin at its wide rim's centre; inner radius from RIM_INNER at the rim to TOP_INNER at the top.
-SHADE_HEIGHT, SHADE_WALL = 0.048, 0.0025
-RIM_INNER, TOP_INNER = 0.021, 0.0115
+# Seated over the screwed bulb it leaves 4.7 mm round the glass and 4.4 mm above it (a bulb leaning in its
+# socket's play still fits), and its rim 7.9 mm above the foot.
+SHADE_HEIGHT, SHADE_WALL = 0.054, 0.0025
+RIM_INNER, TOP_INNER = 0.023, 0.0125
 SPOKE_HALF = 0.001  # the spider's spokes: three thin bars across the top opening
 FINIAL_RADIUS, FINIAL_HALF = 0.006, 0.006
-# How far below the cap's top the shade's rim rests: where its inner faces narrow to the cap's flats (the two
-# polygons interleave there; at other relative turns the shade rests up to 1 mm higher).
-SHADE_REST = SHADE_HEIGHT * (RIM_INNER - CAP_FLATS) / (RIM_INNER - TOP_INNER)
+FINIAL = "finial"  # the geom's name: the experts hold the shade by it
+# How far below the cap's top the shade's rim rests: where its inner faces narrow to the cap's edge. Both
+# are polygons (12 and 16 sides), so with the relative turn the edge meets them between the cap's flats and
+# its corners: the middle is taken, within 1 mm of either.
+SHADE_REST = SHADE_HEIGHT * (RIM_INNER - (CAP_FLATS + CAP_RADIUS) / 2) / (RIM_INNER - TOP_INNER)
 BRASS, GLASS, CLOTH = (0.75, 0.6, 0.3, 1), (0.95, 0.95, 0.8, 0.9), (0.9, 0.85, 0.7, 1)
 
 
@@ -161,16 +164,20 @@ class Lamp(AssemblyTask):
             (0, 0, spoke_z + SPOKE_HALF + FINIAL_HALF),
             rgba=BRASS,
             mass=0.001,
+            name=FINIAL,
         )
 
         # Apart until the first layout places them (see round_table).
         for k, body in enumerate((base, bulb, shade)):
             body.pos = [0.0, 0.0, 0.2 * (k + 1)]
         fixture = add_part_body(spec.worldbody, "fixture", movable=False)
-        # Two low walls against the foot's back and left faces (the fixture body sits at the foot's centre).
+        # FurnitureSim's fixture is a U open towards the arm: walls behind the foot and on both sides
+        # (0.5 mm clear of it), so a twist of the bulb cannot turn the square foot.
         walls = (0.3, 0.3, 0.35, 1)
-        add_box(fixture, (FOOT_HALF[0] + 0.01, 0.005, 0.01), (0, FOOT_HALF[1] + 0.005, 0.01), rgba=walls)
-        add_box(fixture, (0.005, FOOT_HALF[1] + 0.01, 0.01), (-FOOT_HALF[0] - 0.005, 0, 0.01), rgba=walls)
+        side = FOOT_HALF[0] + 0.0055
+        add_box(fixture, (side + 0.005, 0.005, 0.01), (0, FOOT_HALF[1] + 0.0055, 0.01), rgba=walls)
+        for sign in (-1, 1):
+            add_box(fixture, (0.005, FOOT_HALF[1] + 0.01, 0.01), (sign * side, 0, 0.01), rgba=walls)
 
     def initial_poses(self, robot: RobotSpec, rng: np.random.Generator, randomness: Randomness):
         c = np.array([*robot.workspace_center, 0.0])

@@ -41,7 +41,7 @@ def grasp_groups(ws: Workspace) -> list[tuple[list, int]]:
     round_part = ws.assembly.symmetry in (Symmetry.AXIAL, Symmetry.CYLINDER, Symmetry.ANY)
 
     def sample(grasp_cfg: GraspConfig) -> list:
-        candidates = grasp_candidates(ws.caster, part, robot, ws.rng, grasp_cfg)
+        candidates = grasp_candidates(ws.caster, part, robot, ws.rng, grasp_cfg, surface=ws.handle)
         if round_part and len(robot.joints) < 6:
             return spun_into_arm_plane(candidates, world_from_part)
         return candidates

@@ -15,6 +15,7 @@ from lerobot_juicer.datagen.experts.pick_and_insert.workspace import ExpertConfi
 from lerobot_juicer.datagen.experts.primitives.grasp import GraspConfig
 from lerobot_juicer.datagen.experts.primitives.placement import PlacementConfig
 from lerobot_juicer.datagen.recording.episode import Expert
+from lerobot_juicer.envs.tasks.lamp import FINIAL
 
 GRASP_CHOICES = ("canonical", "random")
 EXPERTS: dict[str, Callable[[ExpertConfig], Expert]] = {}
@@ -85,8 +86,8 @@ register_expert("lamp", ONE_LEG)(
                 "placement": replace(ONE_LEG.placement, pivot_at_leading_end=True),
             },
             "shade": {
-                "grasp": TOP_GRASP,
-                "placement": PlacementConfig(approach_distance=0.03, release_height=0.004),
+                "grasp": replace(TOP_GRASP, handle=FINIAL),
+                "placement": PlacementConfig(approach_distance=0.01, release_height=0.01),
                 "reaim_heights": (),
             },
         },

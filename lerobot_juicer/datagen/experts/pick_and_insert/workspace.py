@@ -11,7 +11,7 @@ import numpy as np
 
 from lerobot_juicer.datagen.experts.pick_and_insert.screw import ScrewConfig
 from lerobot_juicer.datagen.experts.primitives.collision import CollisionChecker, CollisionQuery, HeldPart
-from lerobot_juicer.datagen.experts.primitives.geometry import RayCaster, part_mesh
+from lerobot_juicer.datagen.experts.primitives.geometry import RayCaster, handle_mesh, part_mesh
 from lerobot_juicer.datagen.experts.primitives.grasp import (
     GRIPPER_CLOSED,
     GRIPPER_OPEN,
@@ -31,6 +31,8 @@ from lerobot_juicer.envs.ik import EndEffectorIK, IKConfig
 from lerobot_juicer.transforms import invert, make_pose, pose_distance, pose_from_quat
 
 if TYPE_CHECKING:
+    import trimesh
+
     from lerobot_juicer.envs.env import JuicerEnv
     from lerobot_juicer.envs.tasks.assembly import Assembly
 
@@ -94,11 +96,13 @@ def backoff_direction(tcp_place: np.ndarray, tcp_pre: np.ndarray) -> np.ndarray:
 
 @dataclass
 class Tools:
-    """The planning tools of one env model: IK on the arm it simulates, collision checks, the part's mesh."""
+    """The planning tools of one env model: IK on the arm it simulates, collision checks, the part's mesh
+    (and its handle's, where the grasp names one)."""
 
     ik: EndEffectorIK
     checker: CollisionChecker
     caster: RayCaster
+    handle: trimesh.Trimesh | None = None
 
     @classmethod
     def for_env(cls, env: JuicerEnv, config: ExpertConfig) -> Tools:
@@ -107,6 +111,9 @@ class Tools:
             ik=env.make_ik(config.ik),
             checker=CollisionChecker(env.model, env.robot),
             caster=RayCaster(part_mesh(env.model, assembly.child)),
+            handle=None
+            if config.grasp.handle is None
+            else handle_mesh(env.model, assembly.child, config.grasp.handle),
         )
 
 
@@ -118,7 +125,7 @@ class Workspace:
         # Planner seeds and noise each draw from a child stream of their own: noise on or off leaves the
         # grasps and the plans of a seed as they were.
         self.plan_rng, self.noise_rng = rng.spawn(2)
-        self.ik, self.checker, self.caster = tools.ik, tools.checker, tools.caster
+        self.ik, self.checker, self.caster, self.handle = tools.ik, tools.checker, tools.caster, tools.handle
         self.assembly: Assembly = env.task_impl.assemblies[config.assembly]
         self.checker.sync(env.data)
         self.bounds = env.robot.sim_ranges[:-1].copy()

@@ -54,6 +54,21 @@ GEOM_MESHES: dict[int, Callable[[np.ndarray], trimesh.Trimesh]] = {
 }
 
 
+def geom_mesh(model: mujoco.MjModel, geom: int) -> trimesh.Trimesh:
+    """One geom as a mesh in its body's frame.
+
+    Raises:
+        ValueError: its type has no mesh builder (add one to `GEOM_MESHES`).
+    """
+    build = GEOM_MESHES.get(int(model.geom_type[geom]))
+    if build is None:
+        body = model.body(model.geom_bodyid[geom]).name
+        raise ValueError(f"body {body!r}: geom {geom} has type {model.geom_type[geom]} with no mesh builder")
+    mesh = build(model.geom_size[geom])
+    mesh.apply_transform(pose_from_quat(model.geom_pos[geom], model.geom_quat[geom]))
+    return mesh
+
+
 def body_mesh(model: mujoco.MjModel, body: int, colliding_only: bool = False) -> trimesh.Trimesh:
     """The body's own geoms (not its children's) as one mesh in the body frame; `colliding_only` leaves
     out visual geoms (those with contype and conaffinity 0).
@@ -62,16 +77,11 @@ def body_mesh(model: mujoco.MjModel, body: int, colliding_only: bool = False) ->
         ValueError: a geom type has no mesh builder (add one to `GEOM_MESHES`), or there is no geom.
     """
     name = model.body(body).name
-    meshes = []
-    for g in np.flatnonzero(model.geom_bodyid == body):
-        if colliding_only and model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0:
-            continue
-        build = GEOM_MESHES.get(int(model.geom_type[g]))
-        if build is None:
-            raise ValueError(f"body {name!r}: geom {g} has type {model.geom_type[g]} with no mesh builder")
-        mesh = build(model.geom_size[g])
-        mesh.apply_transform(pose_from_quat(model.geom_pos[g], model.geom_quat[g]))
-        meshes.append(mesh)
+    meshes = [
+        geom_mesh(model, g)
+        for g in np.flatnonzero(model.geom_bodyid == body)
+        if not (colliding_only and model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0)
+    ]
     if not meshes:
         raise ValueError(f"body {name!r} has no {'colliding ' if colliding_only else ''}geoms")
     return trimesh.util.concatenate(meshes)
@@ -80,6 +90,22 @@ def body_mesh(model: mujoco.MjModel, body: int, colliding_only: bool = False) ->
 def part_mesh(model: mujoco.MjModel, part: str) -> trimesh.Trimesh:
     """The part's geoms as one mesh in the part's body frame (see `body_mesh`)."""
     return body_mesh(model, model.body(PART_PREFIX + part).id)
+
+
+def handle_mesh(model: mujoco.MjModel, part: str, geom: str) -> trimesh.Trimesh:
+    """The part's geom named `geom` (a knob, a finial) as a mesh in the part's body frame.
+
+    Raises:
+        ValueError: the part has no geom of that name (the error lists its named geoms).
+    """
+    body = model.body(PART_PREFIX + part).id
+    ids = np.flatnonzero(model.geom_bodyid == body)
+    named = {model.geom(int(g)).name: int(g) for g in ids if model.geom(int(g)).name}
+    if geom not in named:
+        raise ValueError(
+            f"part {part!r} has no geom {geom!r} to hold it by; its named geoms: {', '.join(named)}"
+        )
+    return geom_mesh(model, named[geom])
 
 
 def section_radius(mesh: trimesh.Trimesh, axis: np.ndarray, at: float) -> float | None:

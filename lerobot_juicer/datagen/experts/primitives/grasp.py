@@ -9,6 +9,7 @@ IK solve costs far more than the geometric tests.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -18,6 +19,9 @@ from lerobot_juicer.datagen.experts.primitives.motions import out_of_reach, proj
 from lerobot_juicer.envs.ik import EndEffectorIK
 from lerobot_juicer.envs.robots import GripperKind, RobotSpec
 from lerobot_juicer.transforms import invert, make_pose, perpendicular, rotation_about, rotation_angle
+
+if TYPE_CHECKING:
+    import trimesh
 
 # Gripper commands in real units (0–100): open wide enough for the parts, closed squeezes.
 GRIPPER_OPEN: dict[GripperKind, float] = {GripperKind.JAW: 60.0, GripperKind.PARALLEL: 50.0}
@@ -43,6 +47,9 @@ class GraspConfig:
     pregrasp_shares: tuple[float, ...] = (1.0,)
     max_from_down: float = np.deg2rad(60.0)  # approach vs world −z: hands come from above the table
     planar_tol: float = np.deg2rad(10.0)  # 5-DoF arms: largest turn into the arm's vertical plane
+    # The part's geom the jaws take it by (a finial, a knob): candidates start on its surface only, and
+    # are tested against the whole part. None: anywhere on the part.
+    handle: str | None = None
 
 
 @dataclass(frozen=True)
@@ -74,10 +81,16 @@ def tcp_rotation(approach: np.ndarray, closing: np.ndarray) -> np.ndarray:
 
 
 def grasp_candidates(
-    mesh_caster: RayCaster, part: str, robot: RobotSpec, rng: np.random.Generator, cfg: GraspConfig
+    mesh_caster: RayCaster,
+    part: str,
+    robot: RobotSpec,
+    rng: np.random.Generator,
+    cfg: GraspConfig,
+    surface: trimesh.Trimesh | None = None,
 ) -> list[Grasp]:
-    """Geometrically sound grasps (antipodal, narrow enough), in random order."""
-    samples = sample_surface(mesh_caster.mesh, cfg.n_points, rng)
+    """Geometrically sound grasps (antipodal, narrow enough), in random order, from points on `surface`
+    (a handle of the part, its frame) or anywhere on the part."""
+    samples = sample_surface(mesh_caster.mesh if surface is None else surface, cfg.n_points, rng)
     g = robot.gripper
     reps = cfg.yaws_per_point
     points = np.repeat(samples.points, reps, axis=0)
