@@ -344,3 +344,18 @@ def test_the_lamp_expert_stands_the_rolling_bulb_in_the_socket_and_sets_the_shad
     assert env.info()["parts_assembled"] == 2
     bulb, shade = expert._experts
     assert bulb.config.grasp != shade.config.grasp and shade.config.reaim_heights == ()
+
+
+@pytest.mark.slow
+def test_the_screwed_lamp_expert_turns_the_bulb_home_and_places_the_shade_once():
+    """Only the bulb has a thread: its expert twists it home with re-grasps; the shade's sets it down and
+    is done (a shade has nothing to turn, so it is not picked up again as an uncaught part would be)."""
+    env = JuicerEnv(task="lamp", robot="so100", obs_type="state", task_options={"screw": True})
+    expert = make_expert("lamp")
+    episode = record_episode(
+        env, expert, seed=0, max_steps=int(type(env.task_impl).time_limit(screw=True) * 30)
+    )
+    assert episode.success, env.task_impl.unmet(env)
+    assert env.task_impl.describe(env)["threads"][0]["turns"] > 1.0
+    bulb, shade = expert._experts
+    assert bulb._twists > 1 and shade._twists == 0 and shade._reinserts == 0

@@ -218,6 +218,10 @@ class Threads:
             for t, i in zip(self.threads, self._bound(), strict=True)
         ]
 
+    def joins(self, male: str, female: str) -> bool:
+        """Whether any of the threads screws `male` into `female`."""
+        return any((t.male, t.female) == (male, female) for t in self.threads)
+
     def joining(self, data: mujoco.MjData, male: str, female: str) -> list[tuple[Thread, float | None]]:
         """The threads of `male` into `female`, each with its `to_go`."""
         return [

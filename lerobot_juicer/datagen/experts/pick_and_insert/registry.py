@@ -83,7 +83,9 @@ register_expert("lamp", ONE_LEG)(
         parts={
             "bulb": {
                 "reaim_heights": (0.01,),
-                "placement": replace(ONE_LEG.placement, pivot_at_leading_end=True),
+                # Let go with its stud nearly home: the glass is heavier than the stud, and a bulb let go
+                # 8 mm up (a leg's height) toppled onto the cap's rim at 18°, within the 5 mm, 20° rule.
+                "placement": replace(ONE_LEG.placement, release_height=0.002, pivot_at_leading_end=True),
             },
             "shade": {
                 "grasp": replace(TOP_GRASP, handle=FINIAL),
