@@ -1,7 +1,8 @@
 """Scenes of the legged tables (`one_leg`, `square_table`) set directly through `qpos`, for judging the
 threads without running a robot.
 
-`stand_leg_over_socket` stands a leg upright over its socket's mouth; `simulate` runs raw physics substeps
+`stand_leg_over_socket` stands a leg upright over its socket's mouth, `stand_over_mouth` any threaded part
+over its thread's (round_table's, the lamp's); `simulate` runs raw physics substeps
 (with the task's own per-substep dynamics, i.e. the threads' capture and release) while an optional push
 and turn act on the leg.
 """
@@ -18,6 +19,7 @@ from lerobot_juicer.envs.tasks.legged_table import LEG_HALF_LENGTH, SOCKET_HEIGH
 
 if TYPE_CHECKING:
     from lerobot_juicer.envs.env import JuicerEnv
+    from lerobot_juicer.envs.tasks.screw import Thread
 
 
 def stand_leg_over_socket(
@@ -43,6 +45,21 @@ def stand_leg_over_socket(
         0,
         np.sin(heading / 2),
     ]
+    env.data.qvel[v : v + 6] = 0
+    mujoco.mj_forward(env.model, env.data)
+
+
+def stand_over_mouth(env: JuicerEnv, thread: Thread, lift: float = 0.004, angle: float = 0.3) -> None:
+    """The thread's male part upright over its mouth, its tip `lift` above it, turned `angle` past where
+    the thread starts."""
+    mouth = env.data.site(f"{thread.name}/mouth")
+    bore = mouth.xmat.reshape(3, 3)
+    x = np.cos(angle) * bore[:, 0] + np.sin(angle) * bore[:, 1]
+    heading = np.arctan2(x[1], x[0])
+    joint = env.model.joint(PART_PREFIX + thread.male)
+    q, v = joint.qposadr[0], joint.dofadr[0]
+    pos = mouth.xpos + [0, 0, lift + thread.tip]
+    env.data.qpos[q : q + 7] = [*pos, np.cos(heading / 2), 0, 0, np.sin(heading / 2)]
     env.data.qvel[v : v + 6] = 0
     mujoco.mj_forward(env.model, env.data)
 

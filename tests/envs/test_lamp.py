@@ -9,28 +9,7 @@ from lerobot_juicer.envs.naming import PART_PREFIX
 from lerobot_juicer.envs.tasks.assembly import Assembly, in_place, relative_pose
 from lerobot_juicer.envs.tasks.lamp import CAP_TOP, RIM_INNER, SHADE_HEIGHT, TOP_INNER, Lamp
 from lerobot_juicer.testing.assembly_states import put_at_assembled_pose
-from lerobot_juicer.testing.legged_table_states import simulate
-
-
-def _stand_bulb_over_socket(env: JuicerEnv, lift: float = 0.004, angle: float = 0.3) -> None:
-    """The bulb upright over the socket's mouth, its stud's tip `lift` above it, turned `angle` past
-    where the thread starts."""
-    [thread] = env.task_impl.threads.threads
-    mouth = env.data.site(f"{thread.name}/mouth")
-    bore = mouth.xmat.reshape(3, 3)
-    x = np.cos(angle) * bore[:, 0] + np.sin(angle) * bore[:, 1]
-    heading = np.arctan2(x[1], x[0])
-    joint = env.model.joint(PART_PREFIX + "bulb")
-    q, v = joint.qposadr[0], joint.dofadr[0]
-    env.data.qpos[q : q + 7] = [
-        *(mouth.xpos + [0, 0, lift + thread.tip]),
-        np.cos(heading / 2),
-        0,
-        0,
-        np.sin(heading / 2),
-    ]
-    env.data.qvel[v : v + 6] = 0
-    mujoco.mj_forward(env.model, env.data)
+from lerobot_juicer.testing.legged_table_states import simulate, stand_over_mouth
 
 
 def test_the_lying_bulb_rests_tilted_and_rolls_when_nudged():
@@ -66,7 +45,7 @@ def test_the_bulb_screws_home_and_the_shade_counts_only_over_it():
     put_at_assembled_pose(env, shade, offset=(0.2, 0, 0.003))  # out of the way
     simulate(env, 0.5, leg="shade")
 
-    _stand_bulb_over_socket(env)
+    stand_over_mouth(env, env.task_impl.threads.threads[0])
     simulate(env, 0.3, leg="bulb")
     assert env.task_impl.threads.engaged(env.data) == [True]
     assert env.info()["parts_assembled"] == 0  # caught, not yet turned home

@@ -2,14 +2,12 @@
 it is turned, and is assembled once seated and at rest; without the flag it drops straight in. A
 square_table leg is caught by its own socket's thread; round_table's leg and base each by theirs."""
 
-import mujoco
 import numpy as np
 import pytest
 
 from lerobot_juicer.envs.env import JuicerEnv
-from lerobot_juicer.envs.naming import PART_PREFIX
 from lerobot_juicer.envs.tasks.legged_table import SOCKET_HEIGHT
-from lerobot_juicer.testing.legged_table_states import simulate, stand_leg_over_socket
+from lerobot_juicer.testing.legged_table_states import simulate, stand_leg_over_socket, stand_over_mouth
 
 
 def _assembled(env: JuicerEnv) -> int:
@@ -89,21 +87,6 @@ def test_each_square_table_leg_is_caught_by_its_own_socket_and_screws_home():
     env.close()
 
 
-def _stand_over_mouth(env: JuicerEnv, thread, lift: float = 0.004, angle: float = 0.3) -> None:
-    """The thread's male part upright over its mouth, its tip `lift` above it, turned `angle` past where
-    the thread starts."""
-    mouth = env.data.site(f"{thread.name}/mouth")
-    bore = mouth.xmat.reshape(3, 3)
-    x = np.cos(angle) * bore[:, 0] + np.sin(angle) * bore[:, 1]
-    heading = np.arctan2(x[1], x[0])
-    joint = env.model.joint(PART_PREFIX + thread.male)
-    q, v = joint.qposadr[0], joint.dofadr[0]
-    pos = mouth.xpos + [0, 0, lift + thread.tip]
-    env.data.qpos[q : q + 7] = [*pos, np.cos(heading / 2), 0, 0, np.sin(heading / 2)]
-    env.data.qvel[v : v + 6] = 0
-    mujoco.mj_forward(env.model, env.data)
-
-
 def test_the_round_table_leg_screws_into_the_hub_and_the_base_into_the_leg():
     # Panda: its home pose holds the hand 30 cm up, clear of a base over the standing leg.
     env = JuicerEnv(task="round_table", robot="panda", obs_type="state", task_options={"screw": True})
@@ -111,7 +94,7 @@ def test_the_round_table_leg_screws_into_the_hub_and_the_base_into_the_leg():
     hub, socket = env.task_impl.threads.threads
     assert (hub.male, hub.female, socket.male, socket.female) == ("leg", "tabletop", "base", "leg")
     for thread, done in ((hub, 1), (socket, 2)):
-        _stand_over_mouth(env, thread)
+        stand_over_mouth(env, thread)
         simulate(env, 0.3, leg=thread.male)
         threads = env.task_impl.threads
         engaged = {t.name: on for t, on in zip(threads.threads, threads.engaged(env.data), strict=True)}

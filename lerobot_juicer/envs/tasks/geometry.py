@@ -24,6 +24,27 @@ def add_part_body(parent: mujoco.MjsBody, name: str, movable: bool) -> mujoco.Mj
     return body
 
 
+def _add_geom(body: mujoco.MjsBody, kind: str, size, pos, quat, rgba, mass, name) -> mujoco.MjsGeom:
+    """A part's geom of MuJoCo type `kind` ("box", "cylinder", "sphere") with the parts' friction and
+    torsional friction (condim 4)."""
+    import mujoco
+
+    geom = body.add_geom(
+        type=getattr(mujoco.mjtGeom, f"mjGEOM_{kind.upper()}"),
+        size=list(size),
+        pos=list(pos),
+        quat=list(quat),
+        friction=PART_FRICTION,
+        condim=4,
+        **({"name": name} if name else {}),
+    )
+    if rgba is not None:
+        geom.rgba = list(rgba)
+    if mass is not None:
+        geom.mass = mass
+    return geom
+
+
 def add_box(
     body: mujoco.MjsBody,
     half: tuple,
@@ -33,23 +54,7 @@ def add_box(
     mass=None,
     name: str | None = None,
 ) -> mujoco.MjsGeom:
-    import mujoco
-
-    kwargs = {"name": name} if name else {}
-    geom = body.add_geom(
-        type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=list(half),
-        pos=list(pos),
-        quat=list(quat),
-        friction=PART_FRICTION,
-        condim=4,
-        **kwargs,
-    )
-    if rgba is not None:
-        geom.rgba = list(rgba)
-    if mass is not None:
-        geom.mass = mass
-    return geom
+    return _add_geom(body, "box", half, pos, quat, rgba, mass, name)
 
 
 def add_cylinder(
@@ -61,23 +66,14 @@ def add_cylinder(
     mass: float | None = None,
     name: str | None = None,
 ) -> mujoco.MjsGeom:
-    """A cylinder along the body's z axis, with the parts' friction (as `add_box`)."""
-    import mujoco
+    """A cylinder along the body's z axis."""
+    return _add_geom(body, "cylinder", (radius, half_length, 0), pos, (1, 0, 0, 0), rgba, mass, name)
 
-    kwargs = {"name": name} if name else {}
-    geom = body.add_geom(
-        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-        size=[radius, half_length, 0],
-        pos=list(pos),
-        friction=PART_FRICTION,
-        condim=4,
-        **kwargs,
-    )
-    if rgba is not None:
-        geom.rgba = list(rgba)
-    if mass is not None:
-        geom.mass = mass
-    return geom
+
+def add_sphere(
+    body: mujoco.MjsBody, radius: float, pos=(0, 0, 0), rgba=None, mass: float | None = None
+) -> mujoco.MjsGeom:
+    return _add_geom(body, "sphere", (radius, 0, 0), pos, (1, 0, 0, 0), rgba, mass, None)
 
 
 def add_square_socket(
@@ -142,26 +138,6 @@ def add_ring_socket(
             rgba=rgba,
             mass=mass,
         )
-
-
-def add_sphere(
-    body: mujoco.MjsBody, radius: float, pos=(0, 0, 0), rgba=None, mass: float | None = None
-) -> mujoco.MjsGeom:
-    """A sphere with the parts' friction (as `add_box`)."""
-    import mujoco
-
-    geom = body.add_geom(
-        type=mujoco.mjtGeom.mjGEOM_SPHERE,
-        size=[radius, 0, 0],
-        pos=list(pos),
-        friction=PART_FRICTION,
-        condim=4,
-    )
-    if rgba is not None:
-        geom.rgba = list(rgba)
-    if mass is not None:
-        geom.mass = mass
-    return geom
 
 
 def quat_mul(a, b) -> np.ndarray:
