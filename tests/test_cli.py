@@ -23,7 +23,11 @@ def _run(command: str, *flags: str) -> subprocess.CompletedProcess:
 @pytest.mark.parametrize(
     ("command", "flag", "expected"),
     [
-        ("juicer-pipeline", "--env.task=nope", "unknown task 'nope'; choose one of: one_leg, peg_in_hole"),
+        (
+            "juicer-pipeline",
+            "--env.task=nope",
+            "unknown task 'nope'; choose one of: one_leg, lamp, peg_in_hole",
+        ),
         ("juicer-pipeline", "--preset=huge", "unknown preset 'huge'; choose one of: quick, paper"),
         (
             "juicer-demos",

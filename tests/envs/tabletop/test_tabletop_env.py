@@ -39,7 +39,7 @@ def test_unknown_toy_split_lists_the_splits():
 
 
 def test_assembly_config_refuses_a_tabletop_task():
-    with pytest.raises(ValueError, match="unknown task 'balance'; choose one of: one_leg, peg_in_hole"):
+    with pytest.raises(ValueError, match="unknown task 'balance'; choose one of: one_leg, lamp, peg_in_hole"):
         JuicerAssemblyEnvConfig(task="balance")
 
 
