@@ -114,16 +114,21 @@ class AssemblyTask(Task):
     def assembled(self, model: mujoco.MjModel, data: mujoco.MjData, robot_geoms: np.ndarray) -> list[bool]:
         """One flag per assembly, in order: the child in place, untouched by the geoms flagged in
         `robot_geoms` (a boolean mask over the model's geoms) and at rest."""
-        done: dict[str, bool] = {}
-        for a in self.assemblies:  # an `after` names an earlier assembly (checked when the task is made)
-            done[a.child] = (
+        flags: list[bool] = []
+        done: dict[
+            str, bool
+        ] = {}  # by child: an `after` names an earlier one (checked when the task is made)
+        for a in self.assemblies:
+            ok = (
                 (a.after is None or done[a.after])
                 and in_place(model, data, a)
                 and at_rest(model, data, a)
                 and not touches(model, data, a.child, robot_geoms)
                 and self.screwed_home(data, a)
             )
-        return list(done.values())
+            flags.append(ok)
+            done[a.child] = ok
+        return flags
 
     def screwed_home(self, data: mujoco.MjData, a: Assembly) -> bool:
         """A pair joined by threads is assembled only with a thread turned home; other pairs always pass."""

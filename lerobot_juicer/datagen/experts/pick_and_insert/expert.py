@@ -60,10 +60,9 @@ class PickAndInsertExpert:
         # Each from what the hand measurably holds when it gets there: after the lift, at the pre-place.
         self._stages = [self._carry, self._align]
         self._twists = self._reinserts = 0
+        # Only a part a thread joins is turned (the lamp's shade is set down and left).
         threads, assembly = env.task_impl.threads, self.ws.assembly
-        if threads is not None and threads.joins(
-            assembly.child, assembly.parent
-        ):  # a placed shade is not turned
+        if threads is not None and threads.joins(assembly.child, assembly.parent):
             self._stages.append(self._screw)
         self.planning_time = time.perf_counter() - start
 
