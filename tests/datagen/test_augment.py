@@ -1,3 +1,4 @@
+import mujoco
 import numpy as np
 import pytest
 from lerobot.datasets.aggregate import aggregate_datasets
@@ -13,11 +14,14 @@ from lerobot_juicer.datagen.augmentation.augment import (
     AugmentConfig,
     Perturbation,
     PerturbationConfig,
+    parts_match,
     replay_frames,
     run,
 )
 from lerobot_juicer.datagen.dataset.config import DatasetConfig, DatasetRef
 from lerobot_juicer.datagen.dataset.env_sidecar import env_from_dataset
+from lerobot_juicer.envs.env import JuicerEnv
+from lerobot_juicer.envs.naming import PART_PREFIX
 
 
 def _augment(source, out, n=3, seed=0, override=None, **pert):
@@ -132,6 +136,40 @@ def test_a_perturbation_that_knocks_a_part_is_rejected(annotated_peg_demos, tmp_
     # The same bottleneck with a clean 2 cm lift is accepted: the rejection is the knock's doing.
     lift = Perturbation(offset=np.array([0.0, 0.0, 0.02]), rotation=np.eye(3))
     assert _augment(annotated_peg_demos, tmp_path / "lift", n=1, override=lift).successes == 1
+
+
+def _turn_part(env, part: str, axis, degrees: float) -> None:
+    """Turn `part` in place about one of its own axes."""
+    joint = env.model.joint(PART_PREFIX + part)
+    quat = env.data.qpos[joint.qposadr[0] + 3 : joint.qposadr[0] + 7]
+    turn = np.concatenate(
+        [[np.cos(np.deg2rad(degrees) / 2)], np.sin(np.deg2rad(degrees) / 2) * np.asarray(axis)]
+    )
+    turned = np.zeros(4)
+    mujoco.mju_mulQuat(turned, quat.copy(), turn)
+    quat[:] = turned
+    mujoco.mj_forward(env.model, env.data)
+
+
+def test_the_check_point_ignores_turns_a_part_looks_the_same_under():
+    """The lamp's bulb is round about its axis and the shade is placed by position only: turning either
+    about its own axis leaves the demonstration's replay valid, tilting it does not; the base has no symmetry."""
+    env = JuicerEnv(task="lamp", robot="so100", obs_type="state")
+    env.reset(seed=0)
+    demo = env.get_state()
+    cfg = PerturbationConfig()
+    for part, axis, degrees, kept in [
+        ("bulb", (0, 0, 1), 90, True),
+        ("shade", (0, 0, 1), 45, True),
+        ("bulb", (1, 0, 0), 2 * cfg.rot_tol_deg, False),
+        ("shade", (0, 1, 0), 2 * cfg.rot_tol_deg, False),
+        ("base", (0, 0, 1), 2 * cfg.rot_tol_deg, False),
+    ]:
+        env.set_state(demo)
+        _turn_part(env, part, axis, degrees)
+        ok, reason = parts_match(env, demo, cfg)
+        assert ok is kept, (part, axis, degrees)
+        assert reason == ("" if kept else f"{part} not where the demonstration had it (rotation)")
 
 
 def test_seed_reproduces_the_output(annotated_peg_demos, tmp_path):

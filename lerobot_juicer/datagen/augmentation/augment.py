@@ -110,9 +110,8 @@ def replay_frames(length: int, bottleneck: int, min_replay: int) -> list[int]:
 
 
 def parts_match(env, demo_state: np.ndarray, cfg: PerturbationConfig) -> tuple[bool, str]:
-    """Compare every movable part's pose now with the demonstration's at the check point."""
-    import mujoco
-
+    """Compare every movable part's pose now with the demonstration's at the check point; turns that the
+    part's symmetry hides (a round bulb about its axis) do not count."""
     now = env.part_poses()
     saved = env.get_state()
     env.set_state(demo_state)
@@ -124,11 +123,7 @@ def parts_match(env, demo_state: np.ndarray, cfg: PerturbationConfig) -> tuple[b
         if err > cfg.pos_tol:
             logger.debug("%s off by %.1f mm at the check point", name, 1000 * err)
             return False, f"{name} not where the demonstration had it (position)"
-        dq = np.zeros(4)
-        neg = np.zeros(4)
-        mujoco.mju_negQuat(neg, qd)
-        mujoco.mju_mulQuat(dq, neg, q)
-        angle = np.rad2deg(2 * np.arccos(min(1.0, abs(dq[0]))))
+        angle = env.task_impl.turned_deg(name, q, qd)
         if angle > cfg.rot_tol_deg:
             logger.debug("%s turned %.1f° at the check point", name, angle)
             return False, f"{name} not where the demonstration had it (rotation)"

@@ -115,9 +115,8 @@ class AssemblyTask(Task):
         """One flag per assembly, in order: the child in place, untouched by the geoms flagged in
         `robot_geoms` (a boolean mask over the model's geoms) and at rest."""
         flags: list[bool] = []
-        done: dict[
-            str, bool
-        ] = {}  # by child: an `after` names an earlier one (checked when the task is made)
+        # By child; an `after` names an earlier child (checked when the task is made).
+        done: dict[str, bool] = {}
         for a in self.assemblies:
             ok = (
                 (a.after is None or done[a.after])
@@ -129,6 +128,15 @@ class AssemblyTask(Task):
             flags.append(ok)
             done[a.child] = ok
         return flags
+
+    def turned_deg(self, part: str, q: np.ndarray, q_ref: np.ndarray) -> float:
+        """The turn between two orientations of `part` after discounting the symmetry of the assembly it is
+        the child of. A position-only part (`Symmetry.ANY`) is placed upright, so its tilt still counts."""
+        symmetry = next((a.symmetry for a in self.assemblies if a.child == part), Symmetry.NONE)
+        if symmetry is Symmetry.ANY:
+            symmetry = Symmetry.AXIAL
+        cosine = rotation_cosine(np.asarray(q, float), np.asarray(q_ref, float), symmetry)
+        return float(np.rad2deg(np.arccos(np.clip(cosine, -1.0, 1.0))))
 
     def screwed_home(self, data: mujoco.MjData, a: Assembly) -> bool:
         """A pair joined by threads is assembled only with a thread turned home; other pairs always pass."""

@@ -175,6 +175,11 @@ class Task:
     def movable_parts(self) -> list[str]:
         return [p.name for p in self.parts if p.movable]
 
+    def turned_deg(self, part: str, q: np.ndarray, q_ref: np.ndarray) -> float:
+        """How far `part` at orientation `q` (w, x, y, z) is turned from `q_ref`, in degrees. Tasks whose
+        parts look the same under some turns discount those turns."""
+        return float(np.rad2deg(2.0 * np.arccos(min(1.0, abs(float(np.dot(q, q_ref)))))))
+
     # ------------------------------------------------------------- running
     def evaluate(self, env: JuicerEnv) -> Evaluation:
         raise NotImplementedError
