@@ -2,6 +2,7 @@
 visuomotor cells, measured one (condition, seed) cell at a time.
 
     python benchmarks/data_efficiency.py --task peg_in_hole --conditions taci --seeds 0 --eval_episodes 50
+    python benchmarks/data_efficiency.py --task one_leg --screw --conditions bc10 --seeds 0
     python benchmarks/data_efficiency.py --report
 
 Each cell is a `juicer-pipeline` run with its condition's preset (`quick`: joints + part poses;
@@ -11,6 +12,7 @@ training round: without CI that round fine-tunes on the same data, so every cond
 number of training steps and CI is not credited for extra training.
 
 A finished cell is written at once, atomically, to `<results_dir>/<task>_<condition>_s<seed>.json`
+(`<task>_screwed_…` with `--screw`: the furniture's threads, `--env.screw=true` in every stage)
 (`--commit` also commits that file). A rerun skips cells whose file holds the same settings and refuses,
 naming the field, a file whose settings differ; a cell stopped midway resumes from its pipeline folder
 under `--output_dir`, whose name carries a digest of the settings. `--report` reads the JSON files alone
@@ -50,6 +52,8 @@ SIZE_FLAGS = ("demos", "augment", "harvest_episodes", "train_steps", "retrain_st
 NOT_SETTINGS = ("num_workers",)
 # Sizes whose None means the task's own value (its episode length), which `task_version` covers.
 TASKS_OWN = ("episode_seconds",)
+# Settings added after cells were run: a file without one was run at this value.
+SETTING_DEFAULTS = {"screw": False}
 Z_95 = 1.959963984540054  # standard normal quantile of 0.975
 
 
@@ -118,14 +122,26 @@ class Cell:
 
     @property
     def name(self) -> str:
-        return f"{self.settings['task']}_{self.condition}_s{self.settings['seed']}"
+        return f"{task_label(self.settings, '_')}_{self.condition}_s{self.settings['seed']}"
 
     def digest(self) -> str:
         return hashlib.sha256(json.dumps(self.settings, sort_keys=True).encode()).hexdigest()[:10]
 
 
+def task_label(settings: dict, sep: str = " ") -> str:
+    """The task as a cell's name and the table say it: `one_leg`, or `one_leg screwed` with threads."""
+    screwed = settings.get("screw", SETTING_DEFAULTS["screw"])
+    return f"{settings['task']}{sep}screwed" if screwed else settings["task"]
+
+
 def make_cell(
-    condition: str, task: str, robot: str, seed: int, eval_episodes: int, shrink: dict | None = None
+    condition: str,
+    task: str,
+    robot: str,
+    seed: int,
+    eval_episodes: int,
+    shrink: dict | None = None,
+    screw: bool = False,
 ) -> Cell:
     """The pipeline config of one cell and its settings: everything its success depends on."""
     from lerobot_juicer.pipeline.loop import PipelineConfig, PipelineEnvConfig
@@ -140,7 +156,7 @@ def make_cell(
         if sizes.get(key) != 0:
             sizes[key] = value
     cfg = PipelineConfig(
-        env=PipelineEnvConfig(task=task, robot=robot),
+        env=PipelineEnvConfig(task=task, robot=robot, screw=screw),
         preset=cond.preset,
         seed=seed,
         eval_episodes=eval_episodes,
@@ -156,6 +172,7 @@ def make_cell(
         "seed": seed,
         "task": task,
         "task_version": task_version(task),
+        "screw": screw,
         "robot": robot,
         "preset": cond.preset,
         **resolved,
@@ -166,8 +183,9 @@ def make_cell(
 def first_difference(stored: dict, current: dict) -> str | None:
     """'field: stored value vs current value' for the first setting that differs, or None."""
     for key in [*stored, *(k for k in current if k not in stored)]:
-        if stored.get(key, "absent") != current.get(key, "absent"):
-            return f"{key}: {stored.get(key, 'absent')!r} vs {current.get(key, 'absent')!r}"
+        a, b = (d.get(key, SETTING_DEFAULTS.get(key, "absent")) for d in (stored, current))
+        if a != b:
+            return f"{key}: {a!r} vs {b!r}"
     return None
 
 
@@ -266,6 +284,7 @@ def cell_command(cell: Cell, shrink: dict) -> str:
     """The command that reruns exactly this cell (relative to the repository, no local paths)."""
     s = cell.settings
     words = ["python", "benchmarks/data_efficiency.py", "--task", s["task"], "--robot", s["robot"]]
+    words += ["--screw"] if s.get("screw") else []
     words += [
         "--conditions",
         cell.condition,
@@ -339,12 +358,12 @@ class Row:
 
 
 def group_rows(records: dict[str, dict]) -> dict[tuple[str, str, str], list[Row]]:
-    """Sections (task, task version, robot) of rows in CONDITIONS order; refuses rows whose cells differ
-    in a setting other than the seed, or hold one seed twice."""
+    """Sections (task label, task version, robot) of rows in CONDITIONS order; refuses rows whose cells
+    differ in a setting other than the seed, or hold one seed twice."""
     by_row: dict[tuple, dict[str, dict]] = {}
     for name, record in sorted(records.items()):
         s = record["settings"]
-        by_row.setdefault((s["task"], s["task_version"], s["robot"], s["condition"]), {})[name] = record
+        by_row.setdefault((task_label(s), s["task_version"], s["robot"], s["condition"]), {})[name] = record
     order = {c: i for i, c in enumerate(CONDITIONS)}
     sections: dict[tuple[str, str, str], list[Row]] = {}
     for key in sorted(by_row, key=lambda k: (k[:3], order.get(k[3], len(order)), k[3])):
@@ -485,6 +504,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--report", action="store_true", help="write table.md and table.png, run nothing")
     parser.add_argument("--task", default="peg_in_hole")
     parser.add_argument("--robot", default="so100")
+    parser.add_argument(
+        "--screw", action="store_true", help="the task with its screw threads (--env.screw=true)"
+    )
     parser.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS))
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--eval_episodes", type=int, default=50)
@@ -512,7 +534,7 @@ def main(argv: list[str] | None = None) -> None:
     shrink = {k: getattr(args, k) for k in SIZE_FLAGS if getattr(args, k) is not None}
     try:  # every planned cell is checked before the first one runs
         cells = [
-            make_cell(c, args.task, args.robot, seed, args.eval_episodes, shrink)
+            make_cell(c, args.task, args.robot, seed, args.eval_episodes, shrink, args.screw)
             for c in args.conditions
             for seed in args.seeds
         ]

@@ -65,6 +65,28 @@ def test_visuomotor_cells_see_both_cameras_and_no_part_poses():
     assert de.first_difference(state, pixels).startswith("condition:")
 
 
+def test_screwed_cells_are_named_commanded_and_tabled_apart_and_older_files_read_as_unscrewed(tmp_path):
+    screwed = de.make_cell("bc10", "one_leg", ROBOT, 0, 50, screw=True)
+    plain = de.make_cell("bc10", "one_leg", ROBOT, 0, 50)
+    assert (screwed.name, plain.name) == ("one_leg_screwed_bc10_s0", "one_leg_bc10_s0")
+    assert screwed.pipeline.env.screw and not plain.pipeline.env.screw
+    assert "--screw" in de.cell_command(screwed, {}) and "--screw" not in de.cell_command(plain, {})
+    assert de.first_difference(plain.settings, screwed.settings) == "screw: False vs True"
+    older = {k: v for k, v in _record("bc10", 0, 20)["settings"].items() if k != "screw"}
+    assert de.is_done(_written(tmp_path, "peg_in_hole_bc10_s0", older), _record("bc10", 0, 20)["settings"])
+    records = {
+        "a.json": _record("bc10", 0, 20, task="one_leg", screw=True),
+        "b.json": _record("bc10", 0, 30, task="one_leg"),
+    }
+    assert [key[0] for key in de.group_rows(records)] == ["one_leg", "one_leg screwed"]
+
+
+def _written(results_dir, name: str, settings: dict):
+    record = _record(settings["condition"], settings["seed"], 20)
+    _write(results_dir, name, {**record, "settings": settings})
+    return results_dir / f"{name}.json"
+
+
 def test_task_version_follows_code_not_comments():
     source = 'R = 0.008\n\n\nclass Leg:\n    """A leg."""\n\n    def f(self):\n        return R\n'
     reworded = source.replace('"""A leg."""', '"""A round leg."""').replace("R = 0.008", "R = 0.008  # m")
