@@ -152,8 +152,8 @@ def _turn_part(env, part: str, axis, degrees: float) -> None:
 
 
 def test_the_check_point_ignores_turns_a_part_looks_the_same_under():
-    """The lamp's bulb is round about its axis and the shade is placed by position only: turning either
-    about its own axis leaves the demonstration's replay valid, tilting it does not; the base has no symmetry."""
+    """What the success rule ignores the check ignores too: the lamp's bulb is round about its axis (a tilt
+    counts), the shade is judged by position only, the base (a parent, no symmetry) by its full turn."""
     env = JuicerEnv(task="lamp", robot="so100", obs_type="state")
     env.reset(seed=0)
     demo = env.get_state()
@@ -162,7 +162,7 @@ def test_the_check_point_ignores_turns_a_part_looks_the_same_under():
         ("bulb", (0, 0, 1), 90, True),
         ("shade", (0, 0, 1), 45, True),
         ("bulb", (1, 0, 0), 2 * cfg.rot_tol_deg, False),
-        ("shade", (0, 1, 0), 2 * cfg.rot_tol_deg, False),
+        ("shade", (0, 1, 0), 2 * cfg.rot_tol_deg, True),
         ("base", (0, 0, 1), 2 * cfg.rot_tol_deg, False),
     ]:
         env.set_state(demo)

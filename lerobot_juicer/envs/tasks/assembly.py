@@ -130,11 +130,9 @@ class AssemblyTask(Task):
         return flags
 
     def turned_deg(self, part: str, q: np.ndarray, q_ref: np.ndarray) -> float:
-        """The turn between two orientations of `part` after discounting the symmetry of the assembly it is
-        the child of. A position-only part (`Symmetry.ANY`) is placed upright, so its tilt still counts."""
+        """The turn between two orientations of `part` that the success rule of the assembly it is the child
+        of would see: none for a position-only part (`Symmetry.ANY`)."""
         symmetry = next((a.symmetry for a in self.assemblies if a.child == part), Symmetry.NONE)
-        if symmetry is Symmetry.ANY:
-            symmetry = Symmetry.AXIAL
         cosine = rotation_cosine(np.asarray(q, float), np.asarray(q_ref, float), symmetry)
         return float(np.rad2deg(np.arccos(np.clip(cosine, -1.0, 1.0))))
 
