@@ -24,13 +24,15 @@ from lerobot_juicer.envs.env import JuicerEnv
 from lerobot_juicer.envs.robot_catalog import ROBOTS
 
 
-def run_cell(task: str, robot: str, seeds: int, noise: float, options: dict, per_seed: bool = False) -> dict:
+def run_cell(
+    task: str, robot: str, seeds: list[int], noise: float, options: dict, per_seed: bool = False
+) -> dict:
     env = JuicerEnv(task=task, robot=robot, obs_type="state", task_options=options)
     seconds = type(env.task_impl).time_limit(**options)
     producer = ExpertProducer(ScriptedExpertFactory(task, noise), max_steps=int(seconds * env.options.fps))
     ok, lengths, plan_times, no_plan = [], [], [], 0
     begin = time.perf_counter()
-    for seed in range(seeds):
+    for seed in seeds:
         try:
             episode = producer(env, seed)
         except PlanningFailed as err:
@@ -60,7 +62,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--seeds", type=int, default=10, help="seeds 0 … SEEDS-1")
+    parser.add_argument(
+        "--only_seeds", type=int, nargs="+", help="these seeds instead (rerun a cell's misses)"
+    )
     parser.add_argument("--robots", nargs="+", default=list(ROBOTS))
     parser.add_argument("--tasks", nargs="+", default=list(EXPERTS))
     parser.add_argument("--noise", type=float, default=0.0)
@@ -68,17 +73,18 @@ def main() -> None:
     parser.add_argument("--per_seed", action="store_true", help="print every episode's outcome")
     args = parser.parse_args()
     options = {"screw": True} if args.screw else {}
+    seeds = args.only_seeds or list(range(args.seeds))
     header = (
         f"{'task':<12} {'robot':<6} {'success':>8} {'no plan':>8} {'mean len':>9} {'plan s':>7} {'wall s':>7}"
     )
     print(
-        f"{args.seeds} seeds per cell, randomness=low, joint actions, noise={args.noise}, screw={args.screw}"
+        f"seeds {', '.join(map(str, seeds))} per cell, randomness=low, joint actions, noise={args.noise}, screw={args.screw}"
     )
     print(header)
     print("-" * len(header))
     for task in args.tasks:
         for robot in args.robots:
-            r = run_cell(task, robot, args.seeds, args.noise, options, args.per_seed)
+            r = run_cell(task, robot, seeds, args.noise, options, args.per_seed)
             print(
                 f"{task:<12} {robot:<6} {r['success']:>8.0%} {r['no_plan']:>8d} {r['length']:>9.0f} "
                 f"{r['plan_s']:>7.2f} {r['wall_s']:>7.0f}",

@@ -15,7 +15,9 @@ from lerobot_juicer.datagen.experts.primitives.collision import (
 )
 from lerobot_juicer.datagen.experts.primitives.geometry import RayCaster, handle_mesh, part_mesh
 from lerobot_juicer.datagen.experts.primitives.grasp import (
+    SUPPORT_MARGIN,
     GraspConfig,
+    clear_of_support,
     end_grasps,
     grasp_candidates,
     spun_into_arm_plane,
@@ -238,6 +240,47 @@ def test_round_part_grasps_spun_about_the_axis_land_in_a_5dof_arms_plane():
                 assert np.isclose(np.hypot(*a[:2]), np.hypot(*b[:2])) and np.isclose(a[2], b[2])
             assert np.isclose(g.part_from_tcp[2, 2], original.part_from_tcp[2, 2])
             assert g.width == original.width
+
+
+def _lowest_finger_corner(grasp, world_from_part, gripper) -> float:
+    """Height of the lowest corner of the two fingertips' boxes, from the grasp's world pose."""
+    pose = world_from_part @ grasp.part_from_tcp
+    closing, normal, approach, tcp = pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3]
+    tip = tcp + approach * gripper.tips_past_tcp
+    corners = [
+        tip
+        + i * normal * gripper.finger_width / 2
+        + j * closing * (grasp.width / 2 + gripper.finger_thickness)
+        for i in (-1, 1)
+        for j in (-1, 1)
+    ]
+    return min(c[2] for c in corners)
+
+
+def test_grasps_set_back_to_clear_the_support_keep_their_contacts_and_lift_the_fingertips_off_it():
+    """The Panda's long fingers over one_leg's lying leg: most sampled setbacks put the fingertips below
+    the table; set back, each grasp keeps its contact line and its fingertips stop above the table."""
+    env = JuicerEnv(task="one_leg", robot="panda", obs_type="state")
+    env.reset(seed=0)
+    world_from_leg = pose_from_quat(*env.part_poses()["leg"])
+    mesh = part_mesh(env.model, "leg")
+    support = float(np.min(world_from_leg[:3, :3] @ mesh.vertices.T + world_from_leg[:3, 3:], axis=1)[2])
+    cfg = GraspConfig(n_points=1500)
+    sampled = grasp_candidates(RayCaster(mesh), "leg", env.robot, np.random.default_rng(0), cfg)
+    gripper = env.robot.gripper
+    below = [g for g in sampled if _lowest_finger_corner(g, world_from_leg, gripper) < support]
+    assert len(below) > len(sampled) / 3
+    cleared = clear_of_support(sampled, world_from_leg, env.robot, cfg, support)
+    moved = [g for g in cleared if not any(g is o for o in sampled)]
+    assert moved and len(cleared) < len(sampled)  # some set back, some needing too much dropped
+    for g in cleared:
+        assert _lowest_finger_corner(g, world_from_leg, gripper) >= support + SUPPORT_MARGIN - 1e-9
+        assert g.setback <= cfg.tcp_setback[1] * gripper.finger_length + 1e-12
+    by_contact = {tuple(np.round(g.contact, 9)): g for g in sampled}
+    for g in moved:
+        original = by_contact[tuple(np.round(g.contact, 9))]
+        assert g.setback > original.setback and g.width == original.width
+        assert np.allclose(g.part_from_tcp[:3, :3], original.part_from_tcp[:3, :3])
 
 
 def test_a_standing_round_part_is_held_leaning_away_from_the_arm_or_towards_it():

@@ -3,6 +3,7 @@ close, lift."""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import replace
 
 import numpy as np
@@ -13,6 +14,7 @@ from lerobot_juicer.datagen.experts.primitives.grasp import (
     FeasibleGrasp,
     GraspConfig,
     canonical_order,
+    clear_of_support,
     grasp_candidates,
     spun_into_arm_plane,
 )
@@ -27,12 +29,14 @@ from lerobot_juicer.datagen.recording.episode import PlanningFailed
 from lerobot_juicer.envs.tasks.assembly import Symmetry
 
 
-def grasp_groups(ws: Workspace) -> list[tuple[list, int]]:
+def grasp_groups(ws: Workspace) -> Iterator[tuple[list, int]]:
     """Grasp candidates in the order they are tried, each group with how many feasible ones to try.
 
     canonical: first the person's grasp (one depth and setback, the middle of their ranges, sorted by
     `canonical_order`); when the scene rules it out (the Panda often cannot insert the peg held that
-    way), any sampled grasp, so a hard initial state still finds a plan. random: only the latter.
+    way), any sampled grasp, so a hard initial state still finds a plan. random: only the latter. Last,
+    drawn only when those found no plan, sampled grasps set back to keep the fingertips off what the
+    part rests on (`clear_of_support`: a long-fingered hand over a thin lying part).
     """
     cfg = ws.config
     part = ws.assembly.child
@@ -59,7 +63,10 @@ def grasp_groups(ws: Workspace) -> list[tuple[list, int]]:
         )
         groups.append((candidates, 2))
     groups.append((sample(cfg.grasp), cfg.max_grasps))
-    return groups
+    yield from groups
+    lowest = world_from_part[:3, :3] @ np.asarray(ws.caster.mesh.vertices).T + world_from_part[:3, 3:]
+    support_z = float(np.min(lowest[2]))
+    yield clear_of_support(sample(cfg.grasp), world_from_part, robot, cfg.grasp, support_z), cfg.max_grasps
 
 
 def plan_pick(ws: Workspace, fg: FeasibleGrasp, q0: np.ndarray) -> Plan:

@@ -225,6 +225,45 @@ def spun_into_arm_plane(candidates: list[Grasp], world_from_part: np.ndarray) ->
     return out
 
 
+# m the fingertips stay above the surface a part rests on when a grasp is set back to clear it.
+SUPPORT_MARGIN = 0.002
+
+
+def clear_of_support(
+    candidates: list[Grasp], world_from_part: np.ndarray, robot: RobotSpec, cfg: GraspConfig, support_z: float
+) -> list[Grasp]:
+    """The candidates with the tcp set back along the approach, where needed, until the fingers' lowest
+    corner stops `SUPPORT_MARGIN` above `support_z` (the top of what the part rests on); candidates that
+    would need more setback than `cfg.tcp_setback` allows, or that approach from below the horizontal,
+    are dropped.
+
+    A hand with long fingers reaches well past its tcp: over a thin lying part the contacts must sit
+    near the part's axis, a few mm up, and most sampled setbacks put the fingertips into the table.
+    """
+    g = robot.gripper
+    rot, origin = world_from_part[:3, :3], world_from_part[:3, 3]
+    max_setback = cfg.tcp_setback[1] * g.finger_length
+    out = []
+    for grasp in candidates:
+        closing, normal, approach = grasp.part_from_tcp[:3, :3].T
+        down = -(rot @ approach)[2]
+        if down <= 0.0:
+            continue
+        # The fingers' lowest corner below the contact line's height, apart from the setback's share.
+        corner = abs((rot @ normal)[2]) * g.finger_width / 2 + abs((rot @ closing)[2]) * (
+            grasp.width / 2 + g.finger_thickness
+        )
+        height = (rot @ grasp.contact + origin)[2] - support_z - SUPPORT_MARGIN - corner
+        needed = g.tips_past_tcp - height / down
+        if needed <= grasp.setback:
+            out.append(grasp)
+        elif needed <= max_setback:
+            out.append(
+                _grasp_at(grasp.part, grasp.contact, approach, closing, grasp.width, needed, robot, cfg)
+            )
+    return out
+
+
 def canonical_order(
     candidates: list[Grasp], world_from_part: np.ndarray, reference: np.ndarray, finger_length: float
 ) -> list[Grasp]:
