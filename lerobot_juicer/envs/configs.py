@@ -117,22 +117,40 @@ class JuicerEnvConfig(EnvConfig):
                 )
                 self.features_map[f"pixels/{cam}"] = f"{OBS_IMAGES}.{cam}"
         if self.obs_type != "pixels_agent_pos":
-            sizes = {t: len(get_task_class(t).environment_state_names()) for t in tasks}
-            if len(set(sizes.values())) > 1:
+            names = {t: tuple(get_task_class(t).environment_state_names()) for t in tasks}
+            if len(set(names.values())) > 1:
+                sizes = {t: len(n) for t, n in names.items()}
                 raise ValueError(
-                    f"environment_state differs in size between these tasks ({sizes}); "
-                    f"run one domain at a time with obs_type={self.obs_type}"
+                    f"environment_state differs between these tasks (their objects; sizes {sizes}); with "
+                    f"obs_type={self.obs_type} run tasks that share their objects (one domain), or use "
+                    "obs_type=pixels_agent_pos"
                 )
-            self.features["environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(sizes[tasks[0]],))
+            self.features["environment_state"] = PolicyFeature(
+                type=FeatureType.ENV, shape=(len(names[tasks[0]]),)
+            )
             self.features_map["environment_state"] = OBS_ENV_STATE
 
     @property
     def package_name(self) -> str:
         return "lerobot_juicer.envs"
 
+    def single_task(self) -> str:
+        """The one task of a config that names one; commands that make one task's data ask for it."""
+        tasks = self.task_names()
+        if len(tasks) > 1:
+            raise ValueError(
+                f"--env.task={self.task} names {len(tasks)} tasks ({', '.join(tasks)}); this command runs one "
+                "task at a time: run it once per task (lerobot-eval runs them all)"
+            )
+        return tasks[0]
+
+    def suite_of(self, task: str) -> str:
+        """The group `create_envs` puts `task` in (a suite, as LeRobot's LIBERO suites)."""
+        return self.type
+
     @property
     def gym_id(self) -> str:
-        return gym_id(get_task_class(self.task_names()[0]).gym_name)
+        return gym_id(get_task_class(self.single_task()).gym_name)
 
     def max_steps_of(self, task: str) -> int:
         seconds = self.episode_seconds or get_task_class(task).time_limit(**self.task_options(task))
@@ -140,11 +158,11 @@ class JuicerEnvConfig(EnvConfig):
 
     @property
     def max_episode_steps(self) -> int:
-        return self.max_steps_of(self.task_names()[0])
+        return self.max_steps_of(self.single_task())
 
     def sim_kwargs(self, task: str | None = None, **overrides) -> dict:
         """Keyword arguments of `JuicerEnv` for this config: the one place a config becomes an env."""
-        task = task or self.task_names()[0]
+        task = task or self.single_task()
         kwargs = {
             "task": task,
             "robot": self.robot,
@@ -176,7 +194,29 @@ class JuicerEnvConfig(EnvConfig):
     @property
     def gym_kwargs(self) -> dict:
         """What LeRobot's `make_env` passes to `gym.make(self.gym_id, ...)`."""
-        return self.gym_kwargs_of(self.task_names()[0])
+        return self.gym_kwargs_of(self.single_task())
+
+    def create_envs(
+        self, n_envs: int, use_async_envs: bool = False
+    ) -> dict[str, dict[int, gym.vector.VectorEnv]]:
+        """{suite: {task index: VectorEnv of n_envs}}: every task in `task`, numbered in its suite in the
+        order given, so `lerobot-eval` reports success per task."""
+        if n_envs < 1:
+            raise ValueError(f"n_envs must be at least 1, got {n_envs}")
+        env_cls = gym.vector.AsyncVectorEnv if use_async_envs and n_envs > 1 else gym.vector.SyncVectorEnv
+        extra = {"context": "forkserver"} if env_cls is gym.vector.AsyncVectorEnv else {}
+        out: dict[str, dict[int, gym.vector.VectorEnv]] = {}
+        for task in self.task_names():
+            env_id, kwargs = gym_id(get_task_class(task).gym_name), self.gym_kwargs_of(task)
+
+            def make_one(env_id=env_id, kwargs=kwargs):
+                return gym.make(env_id, disable_env_checker=self.disable_env_checker, **kwargs)
+
+            tasks = out.setdefault(self.suite_of(task), {})
+            tasks[len(tasks)] = env_cls(
+                [make_one] * n_envs, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP, **extra
+            )
+        return out
 
     def generation_kwargs(self) -> dict:
         """The generators' env: driven in joint space (experts and policies command joint targets), ending
@@ -201,6 +241,7 @@ class JuicerEnvConfig(EnvConfig):
                     "info": {"is_depth_map": False},
                 }
         if self.obs_type != "pixels_agent_pos":
+            # The tasks of one config share their objects (checked in __post_init__).
             env_names = get_task_class(self.task_names()[0]).environment_state_names()
             features[OBS_ENV_STATE] = {"dtype": "float32", "shape": (len(env_names),), "names": env_names}
         return features
@@ -209,11 +250,12 @@ class JuicerEnvConfig(EnvConfig):
 @EnvConfig.register_subclass("juicer_assembly")
 @dataclass
 class JuicerAssemblyEnvConfig(JuicerEnvConfig):
-    """JUICER's assembly world: one task (`peg_in_hole`, `one_leg`, `round_table`, `lamp`, `square_table`)
-    per config."""
+    """JUICER's assembly world: `task` is one of `peg_in_hole`, `one_leg`, `round_table`, `lamp`,
+    `square_table`, or a comma-separated list of them for `lerobot-eval` (one vector env per task, numbered
+    in the order given; their `environment_state` sizes differ, so a list needs obs_type=pixels_agent_pos)."""
 
     family: ClassVar[str] = "assembly"
-    # Task name: peg_in_hole, one_leg, round_table, lamp or square_table (the gym id juicer/<Task>-v0 is derived from it).
+    # Task name(s): peg_in_hole, one_leg, round_table, lamp, square_table, or a comma-separated list.
     task: str | None = "peg_in_hole"
     # Total clearance between a part and its socket, metres (1–2 mm is tight).
     clearance: float = 0.0015
@@ -222,8 +264,13 @@ class JuicerAssemblyEnvConfig(JuicerEnvConfig):
     screw: bool = False
 
     def task_names(self) -> list[str]:
-        get_task_class(self.task, self.family)
-        return [self.task]
+        names = [t.strip() for t in (self.task or "").split(",")]
+        for name in names:
+            get_task_class(name, self.family)  # an unknown name lists the choices
+        repeated = sorted({t for t in names if names.count(t) > 1})
+        if repeated:
+            raise ValueError(f"--env.task names {', '.join(repeated)} more than once")
+        return names
 
     def task_options(self, task: str) -> dict:
         return {"clearance": self.clearance, "screw": self.screw}
@@ -253,24 +300,5 @@ class JuicerTabletopEnvConfig(JuicerEnvConfig):
     def task_options(self, task: str) -> dict:
         return {k: v for k, v in {"toy_split": self.toy_split}.items() if k in get_task_class(task).options}
 
-    def create_envs(
-        self, n_envs: int, use_async_envs: bool = False
-    ) -> dict[str, dict[int, gym.vector.VectorEnv]]:
-        """{domain: {task index: VectorEnv of n_envs}}: every task of every domain in `task`."""
-        if n_envs < 1:
-            raise ValueError(f"n_envs must be at least 1, got {n_envs}")
-        env_cls = gym.vector.AsyncVectorEnv if use_async_envs and n_envs > 1 else gym.vector.SyncVectorEnv
-        extra = {"context": "forkserver"} if env_cls is gym.vector.AsyncVectorEnv else {}
-        out: dict[str, dict[int, gym.vector.VectorEnv]] = {}
-        for task in self.task_names():
-            cls = get_task_class(task)
-            env_id, kwargs = gym_id(cls.gym_name), self.gym_kwargs_of(task)
-
-            def make_one(env_id=env_id, kwargs=kwargs):
-                return gym.make(env_id, disable_env_checker=self.disable_env_checker, **kwargs)
-
-            tasks = out.setdefault(cls.domain, {})
-            tasks[len(tasks)] = env_cls(
-                [make_one] * n_envs, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP, **extra
-            )
-        return out
+    def suite_of(self, task: str) -> str:
+        return get_task_class(task).domain

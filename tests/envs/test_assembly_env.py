@@ -299,3 +299,36 @@ def test_scene_description_is_a_tree_of_objects_and_assemblies():
     assert {o["name"] for o in tree["objects"]} == {"leg", "tabletop", "fixture"}
     assert tree["assemblies"] == [{"child": "leg", "parent": "tabletop", "assembled": False}]
     assert list(tree["robot"]["joints"]) == env.robot.feature_names
+
+
+def test_a_list_of_assembly_tasks_gives_lerobot_eval_one_vector_env_per_task_in_order():
+    from lerobot.envs.factory import make_env
+
+    from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
+
+    cfg = JuicerAssemblyEnvConfig(
+        task="lamp, peg_in_hole", obs_type="pixels_agent_pos", observation_height=32, observation_width=32
+    )
+    envs = make_env(cfg, n_envs=1)
+    try:
+        assert list(envs) == ["juicer_assembly"] and sorted(envs["juicer_assembly"]) == [0, 1]
+        instructions = [get_task_class(t)().description for t in ("lamp", "peg_in_hole")]
+        assert instructions[0] != instructions[1]
+        for index, task in enumerate(["lamp", "peg_in_hole"]):
+            vec = envs["juicer_assembly"][index]
+            assert vec.call("task_description") == (instructions[index],)
+            assert vec.call("_max_episode_steps")[0] == cfg.max_steps_of(task)
+            obs, _ = vec.reset(seed=0)
+            assert obs["pixels"]["front"].shape == (1, 32, 32, 3)
+    finally:
+        for vec in envs["juicer_assembly"].values():
+            vec.close()
+    # One task's data at a time; the part poses of different tasks do not stack.
+    with pytest.raises(ValueError, match=r"names 2 tasks \(lamp, peg_in_hole\); this command runs one task"):
+        cfg.generation_kwargs()
+    with pytest.raises(ValueError, match="environment_state differs between these tasks"):
+        JuicerAssemblyEnvConfig(task="lamp,peg_in_hole", obs_type="state")
+    with pytest.raises(ValueError, match="names lamp more than once"):
+        JuicerAssemblyEnvConfig(task="lamp,lamp")
+    with pytest.raises(ValueError, match="unknown task 'lmap'; choose one of: "):
+        JuicerAssemblyEnvConfig(task="peg_in_hole,lmap")

@@ -70,7 +70,7 @@ def test_create_envs_gives_one_vector_env_per_task_with_its_instruction(domain):
 
 
 def test_domains_with_different_environment_states_are_refused_together_in_state_mode():
-    with pytest.raises(ValueError, match="run one domain at a time"):
+    with pytest.raises(ValueError, match=r"run tasks that share their objects \(one domain\)"):
         JuicerTabletopEnvConfig(task="balance,mailbox", obs_type="state")
     assert (
         JuicerTabletopEnvConfig(task="balance,mailbox", obs_type="pixels_agent_pos").task_names()[-1]
