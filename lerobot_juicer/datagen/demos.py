@@ -45,6 +45,10 @@ class DemosConfig(GenerationConfig):
     # random: any feasible grasp (diverse data, harder to imitate from few episodes).
     expert_grasp: str = "canonical"
 
+    def __post_init__(self):
+        super().__post_init__()
+        self.env.single_task()  # one task's dataset per run
+
 
 @dataclass(frozen=True)
 class ScriptedExpertFactory:

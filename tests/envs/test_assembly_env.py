@@ -304,6 +304,8 @@ def test_scene_description_is_a_tree_of_objects_and_assemblies():
 def test_a_list_of_assembly_tasks_gives_lerobot_eval_one_vector_env_per_task_in_order():
     from lerobot.envs.factory import make_env
 
+    from lerobot_juicer.datagen.demos import DemosConfig
+    from lerobot_juicer.datagen.harvest.harvest import HarvestConfig
     from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
 
     cfg = JuicerAssemblyEnvConfig(
@@ -324,8 +326,11 @@ def test_a_list_of_assembly_tasks_gives_lerobot_eval_one_vector_env_per_task_in_
         for vec in envs["juicer_assembly"].values():
             vec.close()
     # One task's data at a time; the part poses of different tasks do not stack.
-    with pytest.raises(ValueError, match=r"names 2 tasks \(lamp, peg_in_hole\); this command runs one task"):
-        cfg.generation_kwargs()
+    for make_data in (cfg.generation_kwargs, lambda: DemosConfig(env=cfg), lambda: HarvestConfig(env=cfg)):
+        with pytest.raises(
+            ValueError, match=r"names 2 tasks \(lamp, peg_in_hole\); this command runs one task"
+        ):
+            make_data()
     with pytest.raises(ValueError, match="environment_state differs between these tasks"):
         JuicerAssemblyEnvConfig(task="lamp,peg_in_hole", obs_type="state")
     with pytest.raises(ValueError, match="names lamp more than once"):

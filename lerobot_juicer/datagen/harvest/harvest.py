@@ -50,6 +50,10 @@ class HarvestConfig(GenerationConfig):
     dataset: DatasetConfig = field(default_factory=lambda: DatasetConfig(repo_id="local/juicer_rollouts"))
     max_attempts: int = 1  # every rollout counts; a failure is not retried
 
+    def __post_init__(self):
+        super().__post_init__()
+        self.env.single_task()  # one task's dataset per run
+
 
 def load_policy(ref: PolicyRef, env_cfg: JuicerAssemblyEnvConfig):
     """Policy and processors, after checking that the policy expects what the env produces."""
