@@ -19,6 +19,7 @@ from lerobot_juicer.datagen.experts.primitives.grasp import (
     GraspConfig,
     clear_of_support,
     end_grasps,
+    feasible_grasps,
     grasp_candidates,
     spun_into_arm_plane,
 )
@@ -240,6 +241,48 @@ def test_round_part_grasps_spun_about_the_axis_land_in_a_5dof_arms_plane():
                 assert np.isclose(np.hypot(*a[:2]), np.hypot(*b[:2])) and np.isclose(a[2], b[2])
             assert np.isclose(g.part_from_tcp[2, 2], original.part_from_tcp[2, 2])
             assert g.width == original.width
+
+
+def _deepest_finger_overlap(checker, q, part: str) -> float:
+    """m the fingers overlap `part` at arm joints `q` with the gripper open as for a grasp (0: apart)."""
+    checker.set_configuration(q)
+    mujoco.mj_collision(checker.model, checker.data)
+    n = checker.data.ncon
+    deepest = 0.0
+    for (g1, g2), d in zip(checker.data.contact.geom[:n], checker.data.contact.dist[:n], strict=True):
+        if {checker._group_of_geom[g1], checker._group_of_geom[g2]} == {FINGERS, part}:
+            deepest = max(deepest, -float(d))
+    return deepest
+
+
+def test_the_open_fingers_at_a_grasp_touch_the_part_without_plunging_into_it():
+    """Koch over the lamp's lying bulb (seed 5): unbounded, the first feasible grasps had a finger 9 mm
+    inside the glass, which shoved the bulb away as the hand came down; bounded, none overlaps it by more
+    than `GraspConfig.touch_depth`."""
+    from lerobot_juicer.datagen.experts.pick_and_insert import ExpertConfig
+    from lerobot_juicer.datagen.experts.primitives.grasp import GRIPPER_OPEN, gripper_opening
+
+    env = JuicerEnv(task="lamp", robot="koch", obs_type="state")
+    env.reset(seed=5)
+    checker = CollisionChecker(env.model, env.robot)
+    checker.sync(env.data)
+    ik = env.make_ik(ExpertConfig().ik)
+    world_from_bulb = pose_from_quat(*env.part_poses()["bulb"])
+    cfg = GraspConfig(n_points=400)
+    sampled = grasp_candidates(
+        RayCaster(part_mesh(env.model, "bulb")), "bulb", env.robot, np.random.default_rng(0), cfg
+    )
+    sampled = spun_into_arm_plane(sampled, world_from_bulb)
+    g_open = gripper_opening(env.robot, GRIPPER_OPEN[env.robot.gripper.kind])
+    home = env.robot.to_sim(np.asarray(env.robot.home, float))[:-1]
+
+    def overlaps(grasp_cfg: GraspConfig) -> list[float]:
+        kept = feasible_grasps(sampled, world_from_bulb, ik, checker, [home], grasp_cfg, limit=12)
+        return [_deepest_finger_overlap(checker, np.append(fg.q_grasp, g_open), "bulb") for fg in kept]
+
+    unbounded, bounded = overlaps(replace(cfg, touch_depth=np.inf)), overlaps(cfg)
+    assert max(unbounded) > 0.005
+    assert bounded and max(bounded) <= cfg.touch_depth
 
 
 def _lowest_finger_corner(grasp, world_from_part, gripper) -> float:

@@ -36,14 +36,18 @@ class HeldPart:
 
 @dataclass(frozen=True)
 class CollisionQuery:
-    """What is attached and which group pairs may touch (unordered pairs of group names)."""
+    """What is attached and which group pairs may touch (unordered pairs of group names), and how deep
+    (m) an allowed pair may overlap: a touch, not a finger inside the part."""
 
     held: HeldPart | None = None
     allowed: frozenset[frozenset[str]] = field(default_factory=frozenset)
+    touch_depth: float = float("inf")
 
     @staticmethod
-    def allowing(held: HeldPart | None, *pairs: tuple[str, str]) -> CollisionQuery:
-        return CollisionQuery(held, frozenset(frozenset(p) for p in pairs))
+    def allowing(
+        held: HeldPart | None, *pairs: tuple[str, str], touch_depth: float = float("inf")
+    ) -> CollisionQuery:
+        return CollisionQuery(held, frozenset(frozenset(p) for p in pairs), touch_depth)
 
 
 class CollisionChecker:
@@ -102,15 +106,14 @@ class CollisionChecker:
         n = self.data.ncon
         if n == 0:
             return []
-        geoms = self.data.contact.geom[:n]
-        deep = self.data.contact.dist[:n] < -self.penetration_tol
+        geoms, dist = self.data.contact.geom[:n], self.data.contact.dist[:n]
         moving = {ROBOT, FINGERS} | ({query.held.name} if query.held else set())
         out = []
-        for (g1, g2), is_deep in zip(geoms, deep, strict=True):
+        for (g1, g2), d in zip(geoms, dist, strict=True):
             a, b = self._group_of_geom[g1], self._group_of_geom[g2]
-            if not is_deep or (a not in moving and b not in moving):
+            if d >= -self.penetration_tol or (a not in moving and b not in moving):
                 continue  # parts resting on the table are the scene's business, not the plan's
-            if frozenset((a, b)) in query.allowed or {a, b} <= {ROBOT, FINGERS}:
+            if {a, b} <= {ROBOT, FINGERS} or (frozenset((a, b)) in query.allowed and d >= -query.touch_depth):
                 continue
             if query.held is not None and {a, b} == {FINGERS, query.held.name}:
                 continue  # the grip itself

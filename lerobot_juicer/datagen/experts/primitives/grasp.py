@@ -41,6 +41,9 @@ class GraspConfig:
     tcp_setback: tuple[float, float] = (0.0, 0.35)  # tcp behind the contact line, × finger length
     max_width: float = 0.035  # m between the contacts
     jaw_clearance: float = 5e-4  # m left between the fixed jaw and the part before closing
+    # m the open fingers may overlap the part at the grasp pose: resting on it, not pushed into it (a
+    # finger inside a lying round part shoves it away as the hand comes down).
+    touch_depth: float = 1e-3
     pregrasp_distance: float = 0.05  # m back along the approach
     # Shares of `pregrasp_distance` tried in turn where the arm cannot back off that far (a handle near
     # a 5-DoF arm's base has room for a short approach only); the first the arm reaches is kept.
@@ -331,8 +334,8 @@ def feasible_grasps(
 ) -> list[FeasibleGrasp]:
     """The first `limit` candidates that IK reaches (grasp and pre-grasp) without collisions.
 
-    At the grasp pose the open fingers may touch the part (the fixed jaw rests against it); at the
-    pre-grasp pose nothing may touch. `g_open` is the opening (sim units) the hand approaches with,
+    At the grasp pose the open fingers may touch the part (the fixed jaw rests against it), up to
+    `cfg.touch_depth`; at the pre-grasp pose nothing may touch. `g_open` is the opening (sim units) the hand approaches with,
     default `GRIPPER_OPEN`'s.
     """
     if g_open is None:
@@ -354,7 +357,7 @@ def feasible_grasps(
         q_grasp = ik.reach(grasp.tcp_target(world_from_part), [q_pre])
         if q_grasp is None:
             continue
-        touching = CollisionQuery.allowing(None, (FINGERS, grasp.part))
+        touching = CollisionQuery.allowing(None, (FINGERS, grasp.part), touch_depth=cfg.touch_depth)
         if not checker.is_valid(np.append(q_grasp, g_open), touching):
             continue
         out.append(FeasibleGrasp(grasp, q_grasp, q_pre))
