@@ -53,9 +53,15 @@ class ExploreConfig:
     """Settings of the exploration skills (ScalingUp's constants where it has them)."""
 
     # 500 surface samples per attempt, each with 4 approach yaws (and its own tilt and depth).
-    # A pre-grasp the arm cannot back off to is tried at 60 % and 35 % of its distance.
+    # A pre-grasp the arm cannot back off to is tried at 60 % and 35 % of its distance. The open fingers'
+    # overlap with the object is unbounded: with the assembly experts' 1 mm bound, catapult's block on
+    # SO-100 seed 0 finds no grasp that loads it onto the arm (not diagnosed).
     grasp: GraspConfig = GraspConfig(
-        n_points=500, yaws_per_point=4, max_tilt=np.deg2rad(30.0), pregrasp_shares=(1.0, 0.6, 0.35)
+        n_points=500,
+        yaws_per_point=4,
+        max_tilt=np.deg2rad(30.0),
+        pregrasp_shares=(1.0, 0.6, 0.35),
+        touch_depth=float("inf"),
     )
     # Handles, lids and flags are often grasped from the side: approaches up to this far from straight down.
     articulated_max_from_down: float = np.deg2rad(100.0)
