@@ -64,8 +64,7 @@ def grasp_groups(ws: Workspace) -> Iterator[tuple[list, int]]:
         groups.append((candidates, 2))
     groups.append((sample(cfg.grasp), cfg.max_grasps))
     yield from groups
-    lowest = world_from_part[:3, :3] @ np.asarray(ws.caster.mesh.vertices).T + world_from_part[:3, 3:]
-    support_z = float(np.min(lowest[2]))
+    support_z = float(np.min(ws.vertices @ world_from_part[2, :3]) + world_from_part[2, 3])
     yield clear_of_support(sample(cfg.grasp), world_from_part, robot, cfg.grasp, support_z), cfg.max_grasps
 
 

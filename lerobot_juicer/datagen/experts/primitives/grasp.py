@@ -335,8 +335,8 @@ def feasible_grasps(
     """The first `limit` candidates that IK reaches (grasp and pre-grasp) without collisions.
 
     At the grasp pose the open fingers may touch the part (the fixed jaw rests against it), up to
-    `cfg.touch_depth`; at the pre-grasp pose nothing may touch. `g_open` is the opening (sim units) the hand approaches with,
-    default `GRIPPER_OPEN`'s.
+    `cfg.touch_depth`; at the pre-grasp pose nothing may touch. `g_open` is the opening (sim units) the
+    hand approaches with, default `GRIPPER_OPEN`'s.
     """
     if g_open is None:
         g_open = gripper_opening(ik.robot, GRIPPER_OPEN[ik.robot.gripper.kind])
