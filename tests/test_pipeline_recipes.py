@@ -22,8 +22,8 @@ def _one_line_exit(monkeypatch, *args: str) -> str:
 
 def test_an_unknown_recipe_is_one_line_listing_the_choices(monkeypatch):
     message = _one_line_exit(monkeypatch, "--recipe=dagger")
-    assert message == "juicer-pipeline: unknown recipe 'dagger'; choose one of: juicer, scalingup"
-    assert list(RECIPES) == ["juicer", "scalingup"]
+    assert message == "juicer-pipeline: unknown recipe 'dagger'; choose one of: juicer, scalingup, multitask"
+    assert list(RECIPES) == ["juicer", "scalingup", "multitask"]
     assert [name for name, _ in get_recipe("scalingup").stages] == ["explore", "train", "eval", "report"]
 
 

@@ -80,14 +80,14 @@ PRESETS["quick_pixels"] = replace(
 class PipelineEnvConfig:
     """The simulated task and arm (`--env.task`, `--env.robot`); the preset sets observations and sizes."""
 
-    # juicer: an assembly task (peg_in_hole, one_leg, round_table, lamp, square_table); scalingup: a tabletop
-    # domain (balance, catapult, transport, mailbox, drawer), task or comma-separated list of one domain.
-    # None: the recipe's default.
+    # juicer: an assembly task (peg_in_hole, one_leg, round_table, lamp, square_table); multitask: a
+    # comma-separated list of them; scalingup: a tabletop domain (balance, catapult, transport, mailbox,
+    # drawer), task or comma-separated list of one domain. None: the recipe's default.
     task: str | None = None
     # Robot (so100, so101, koch, panda).
     robot: str = "so100"
-    # juicer: the furniture's threaded parts are screwed home, as in FurnitureSim and JUICER (one_leg,
-    # round_table, lamp, square_table).
+    # juicer, multitask: the furniture's threaded parts are screwed home, as in FurnitureSim and JUICER
+    # (one_leg, round_table, lamp, square_table).
     screw: bool = False
 
     def __post_init__(self):
@@ -104,7 +104,11 @@ def check_assembly_task(task: str, robot: str) -> None:
         "a tabletop task, which --recipe=juicer does not run: pass --recipe=scalingup for it, "
         "or an assembly task (one_leg, peg_in_hole)"
     )
-    env_of_world(task, robot, JuicerAssemblyEnvConfig, JuicerTabletopEnvConfig, hint)
+    tasks = env_of_world(task, robot, JuicerAssemblyEnvConfig, JuicerTabletopEnvConfig, hint).task_names()
+    if len(tasks) > 1:
+        raise ValueError(
+            f"--recipe=juicer trains one task; for one policy on {', '.join(tasks)} pass --recipe=multitask"
+        )
 
 
 # Size flags that must be positive (the others may be 0: that stage then makes nothing).
@@ -115,14 +119,15 @@ SHARED_FLAGS = ("env", "preset", "seed")
 
 @dataclass
 class PipelineConfig:
-    # Which loop: juicer (demos, augmentation, collect-and-infer on the assembly world) or scalingup
+    # Which loop: juicer (demos, augmentation, collect-and-infer on the assembly world), multitask (one
+    # language-conditioned policy for several assembly tasks against one policy per task) or scalingup
     # (juicer-explore's data distilled into one language-conditioned policy per tabletop domain).
     recipe: str = DEFAULT_RECIPE
     env: PipelineEnvConfig = field(default_factory=PipelineEnvConfig)
     # quick (CPU, minutes; juicer's quick_pixels: the same through the cameras) or paper (the paper's
     # sizes, GPU).
     preset: str = "quick"
-    # None: outputs/pipeline (juicer) or outputs/scalingup/<task> (scalingup).
+    # None: outputs/pipeline (juicer), outputs/multitask/<tasks> or outputs/scalingup/<task>.
     output_dir: Path | None = None
     seed: int = 0
     # Overrides of the preset's sizes (None keeps the preset's); each recipe takes its own.
@@ -134,11 +139,13 @@ class PipelineConfig:
     harvest_episodes: int | None = None
     # scalingup: successful episodes juicer-explore keeps per task.
     explore_episodes: int | None = None
-    # Episodes' length in seconds (None: the preset's; juicer: every stage's, scalingup: evaluation's).
+    # Episodes' length in seconds (None: the preset's; juicer: every stage's, multitask and scalingup:
+    # evaluation's).
     episode_seconds: float | None = None
     # scalingup: who plans juicer-explore's episodes (`--llm.*` as juicer-explore's; default the oracle).
     llm: LLMConfig = field(default_factory=LLMConfig)
-    # scalingup: juicer_dp's CLIP text encoder (a Hub id or a local folder); None keeps the preset's.
+    # scalingup, multitask: juicer_dp's CLIP text encoder (a Hub id or a local folder); None keeps the
+    # preset's.
     text_encoder: str | None = None
     # Start over instead of resuming from completed stages.
     restart: bool = False
@@ -171,15 +178,17 @@ class PipelineConfig:
     def recipe_spec(self) -> Recipe:
         return get_recipe(self.recipe)
 
-    def sizes(self):
-        """The recipe's preset with this config's size flags applied."""
+    def sizes(self, task: str | None = None):
+        """The recipe's preset with `task`'s sizes (default `--env.task`'s) and this config's size flags
+        applied."""
         presets = self.recipe_spec().presets
         if self.preset not in presets:
             raise ValueError(
                 f"unknown preset {self.preset!r}; choose one of: {', '.join(presets)} (--recipe={self.recipe})"
             )
         preset = replace(
-            presets[self.preset], **self.recipe_spec().task_sizes.get(self.preset, {}).get(self.env.task, {})
+            presets[self.preset],
+            **self.recipe_spec().task_sizes.get(self.preset, {}).get(task or self.env.task, {}),
         )
         overrides = {
             k: v for k, v in asdict(self).items() if k in preset.__dataclass_fields__ and v is not None
@@ -273,38 +282,42 @@ def stage_augment(ctx: Context) -> dict:
     }
 
 
-PROVENANCE = ["sim_state", "source", "source_episode", "source_frame", "bottleneck"]
+PROVENANCE = ("sim_state", "source", "source_episode", "source_frame", "bottleneck")
+
+
+def training_set(repo_id: str, root: Path, sources: list[Path], unread: tuple[str, ...] = PROVENANCE) -> None:
+    """Write to `root` the training set of the generated datasets `sources`, merged in order with
+    aggregate_datasets: each without the columns `unread` (default the provenance ones) first, so that
+    datasets whose `sim_state` or bottleneck flags differ (other tasks, unflagged rollouts) merge.
+    Policies never see those columns, and reading them costs LeRobot's data loader about a third of its
+    time per sample."""
+    from lerobot.datasets.dataset_tools import modify_features
+
+    from lerobot_juicer.datagen.annotation.flags import load_dataset
+    from lerobot_juicer.datagen.dataset.writer import merge
+
+    scratch = root.with_name(root.name + "_parts")
+    for path in (root, scratch):
+        if path.exists():
+            shutil.rmtree(path)
+    copies = []
+    for i, source in enumerate(sources):
+        dataset = load_dataset(repo_id, source)
+        drop = [c for c in unread if c in dataset.features]
+        copy = scratch / str(i)
+        if drop:
+            modify_features(dataset, remove_features=drop, output_dir=copy, repo_id=repo_id)
+        else:
+            shutil.copytree(source, copy)
+        copies.append(copy)
+    merge(repo_id, copies, root)
+    shutil.rmtree(scratch)
 
 
 def _merge(ctx: Context, name: str, parts: list[str]) -> tuple[str, Path]:
-    """Merge generated datasets (those that exist) into one training set with aggregate_datasets.
-
-    The training copy drops the provenance columns: policies never see them, and reading them costs
-    LeRobot's data loader about a third of its time per sample.
-    """
-    from lerobot.datasets.dataset_tools import modify_features
-
-    from lerobot_juicer.datagen.annotation.flags import BOTTLENECK, load_dataset, write_bottlenecks
-    from lerobot_juicer.datagen.dataset.writer import merge
-
-    roots = []
-    for part in parts:
-        repo_id, root = _dataset(ctx, part)
-        if not root.exists():
-            continue
-        if BOTTLENECK not in load_dataset(repo_id, root).features:  # rollouts: unflagged, same schema
-            write_bottlenecks(load_dataset(repo_id, root), {})
-        roots.append(root)
+    """The training set `name` of this pipeline's generated datasets `parts` (those that exist)."""
     repo_id, root = _dataset(ctx, name)
-    full = root.with_name(name + "_with_provenance")
-    for path in (root, full):
-        if path.exists():
-            shutil.rmtree(path)
-    merge(repo_id, roots, full)
-    merged = load_dataset(repo_id, full)
-    drop = [c for c in PROVENANCE if c in merged.features]
-    modify_features(merged, remove_features=drop, output_dir=root, repo_id=repo_id)
-    shutil.rmtree(full)
+    training_set(repo_id, root, [r for r in (_dataset(ctx, p)[1] for p in parts) if r.exists()])
     return repo_id, root
 
 
@@ -413,6 +426,22 @@ def lerobot_eval(ctx: Context, name: str, policy: str, env: list[str], episodes:
     ctx.path("logs").mkdir(exist_ok=True)
     _lerobot("lerobot-eval", args, ctx.path("logs", f"{name}.log"))
     return json.loads((out / "eval_info.json").read_text())
+
+
+def per_task_results(ctx: Context, name: str, info: dict, tasks: list[str]) -> dict[str, dict]:
+    """task -> its successes, episodes and first video in lerobot-eval's `info` of the stage `name`, which
+    numbers a list's tasks in the env's order (`create_envs`)."""
+    per_task = {}
+    for row in info["per_task"]:
+        successes = [bool(x) for x in row["metrics"]["successes"]]
+        folder = ctx.path(name, "videos", f"{row['task_group']}_{row['task_id']}")
+        videos = sorted(str(p) for p in folder.glob("*.mp4"))
+        per_task[tasks[int(row["task_id"])]] = {
+            "successes": sum(successes),
+            "episodes": len(successes),
+            "videos": videos[:1],
+        }
+    return per_task
 
 
 def _evaluate(ctx: Context, name: str, train_stage: str) -> dict:

@@ -17,6 +17,7 @@ from typing import Any
 RECIPES: dict[str, str] = {
     "juicer": "lerobot_juicer.pipeline.loop:JUICER",
     "scalingup": "lerobot_juicer.pipeline.scalingup:SCALINGUP",
+    "multitask": "lerobot_juicer.pipeline.multitask:MULTITASK",
 }
 DEFAULT_RECIPE = "juicer"
 

@@ -17,6 +17,11 @@ VIDEO_SIZE = 224  # px, side of the rollout videos lerobot-eval writes for the r
 SHEETS = [("demos", "a demonstration"), ("augmented", "an augmented episode"), ("rollouts", "a kept rollout")]
 
 
+def rate(k: int, n: int) -> str:
+    """`k` successes of `n` as a percentage with its counts."""
+    return f"{100 * k / n:.0f} % ({k} / {n})" if n else "– (0 / 0)"
+
+
 def _plot_success(state: dict, path: Path) -> None:
     import matplotlib
 

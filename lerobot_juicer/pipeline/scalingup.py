@@ -17,11 +17,18 @@ from __future__ import annotations
 
 import json
 import logging
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-from lerobot_juicer.pipeline.loop import PROVENANCE, Context, env_flags, lerobot_eval, lerobot_train
+from lerobot_juicer.pipeline.loop import (
+    PROVENANCE,
+    Context,
+    env_flags,
+    lerobot_eval,
+    lerobot_train,
+    per_task_results,
+    training_set,
+)
 from lerobot_juicer.pipeline.recipes import Recipe, env_of_world
 
 logger = logging.getLogger(__name__)
@@ -131,20 +138,12 @@ def check_text_encoder(name_or_path: str) -> None:
 
 
 def _training_copy(source: Path, root: Path, repo_id: str) -> None:
-    """The explored dataset without the columns juicer_dp does not read: the provenance ones (see
-    `loop._merge`) and the sub-task labels (it conditions on each frame's `task`). Reading the label
-    columns nearly doubles LeRobot's time per sample (36 against 20 ms, measured on a transport episode)."""
+    """The explored dataset without the columns juicer_dp does not read: the provenance ones and the
+    sub-task labels (it conditions on each frame's `task`). Reading the label columns nearly doubles
+    LeRobot's time per sample (36 against 20 ms, measured on a transport episode)."""
     from lerobot.datasets import LANGUAGE_EVENTS, LANGUAGE_PERSISTENT
-    from lerobot.datasets.dataset_tools import modify_features
 
-    from lerobot_juicer.datagen.annotation.flags import load_dataset
-
-    if root.exists():
-        shutil.rmtree(root)
-    dataset = load_dataset(repo_id, source)
-    unread = (*PROVENANCE, LANGUAGE_PERSISTENT, LANGUAGE_EVENTS)
-    drop = [c for c in unread if c in dataset.features]
-    modify_features(dataset, remove_features=drop, output_dir=root, repo_id=repo_id)
+    training_set(repo_id, root, [source], unread=(*PROVENANCE, LANGUAGE_PERSISTENT, LANGUAGE_EVENTS))
 
 
 # ---------------------------------------------------------------- stages
@@ -228,14 +227,7 @@ def stage_eval(ctx: Context) -> dict:
     flags = env_flags("juicer_tabletop", env, ctx.sizes.video_size)
     n = ctx.sizes.eval_episodes
     info = lerobot_eval(ctx, "eval", trained["checkpoint"], flags, n, min(n, ctx.sizes.eval_batch_size))
-    # lerobot-eval numbers a domain's tasks in the env's order (`create_envs`).
-    per_task = {}
-    for row in info["per_task"]:
-        successes = [bool(x) for x in row["metrics"]["successes"]]
-        task = tasks[int(row["task_id"])]
-        folder = ctx.path("eval", "videos", f"{row['task_group']}_{row['task_id']}")
-        videos = sorted(str(p) for p in folder.glob("*.mp4"))
-        per_task[task] = {"successes": sum(successes), "episodes": len(successes), "videos": videos[:1]}
+    per_task = per_task_results(ctx, "eval", info, tasks)
     return {"success": info["overall"]["pc_success"] / 100.0, "episodes": n, "per_task": per_task}
 
 

@@ -13,9 +13,7 @@ import shutil
 from dataclasses import asdict
 from pathlib import Path
 
-
-def _rate(k: int, n: int) -> str:
-    return f"{100 * k / n:.0f} % ({k} / {n})" if n else "– (0 / 0)"
+from lerobot_juicer.pipeline.report import rate
 
 
 def task_rows(state: dict) -> list[dict]:
@@ -82,13 +80,13 @@ def write_report(out: Path, state: dict, cfg, sizes, instructions: dict[str, str
     ]
     for r in rows:
         lines.append(
-            f"| {r['task']} | {instructions.get(r['task'], '?')} | {_rate(r['collected'], r['attempts'])} | "
-            f"**{_rate(r['successes'], r['episodes'])}** |"
+            f"| {r['task']} | {instructions.get(r['task'], '?')} | {rate(r['collected'], r['attempts'])} | "
+            f"**{rate(r['successes'], r['episodes'])}** |"
         )
     total = {k: sum(r[k] for r in rows) for k in ("collected", "attempts", "successes", "episodes")}
     lines += [
-        f"| **all** | | {_rate(total['collected'], total['attempts'])} | "
-        f"**{_rate(total['successes'], total['episodes'])}** |",
+        f"| **all** | | {rate(total['collected'], total['attempts'])} | "
+        f"**{rate(total['successes'], total['episodes'])}** |",
         "",
         "![success per task](success.png)",
         "",

@@ -1,6 +1,7 @@
 """`juicer-pipeline`: a recipe's whole loop in one command, resumable stage by stage, with a report.
 
 juicer-pipeline --env.task=peg_in_hole --env.robot=so100 --preset=quick --output_dir=outputs/pipeline
+juicer-pipeline --recipe=multitask --env.task=one_leg,round_table,lamp --preset=quick
 juicer-pipeline --recipe=scalingup --env.task=drawer --preset=quick
 """
 
