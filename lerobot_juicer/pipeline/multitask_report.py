@@ -8,12 +8,9 @@ the successes).
 
 from __future__ import annotations
 
-import json
-import shutil
-from dataclasses import asdict
 from pathlib import Path
 
-from lerobot_juicer.pipeline.report import rate
+from lerobot_juicer.pipeline.report import per_task_video_lines, rate, settings_lines
 
 
 def task_rows(state: dict) -> list[dict]:
@@ -100,17 +97,10 @@ def write_report(out: Path, state: dict, cfg, sizes) -> Path:
         if (root / "meta" / "info.json").exists():
             save_contact_sheet(load_dataset("local/demos", root), report_dir / f"demos_{r['task']}.png")
             lines += [f"A demonstration of {r['task']}:", "", f"![{r['task']}](demos_{r['task']}.png)", ""]
-    videos = []
-    for task, result in state["eval"]["per_task"].items():
-        for i, video in enumerate(result.get("videos", [])):
-            dst = report_dir / f"rollout_{task}_{i}.mp4"
-            shutil.copy2(video, dst)
-            videos.append(f"- {task}: [{dst.name}]({dst.name})")
-    if videos:
-        lines += ["Rollouts of the multi-task policy (lerobot-eval):", "", *videos, ""]
-    settings = {"config": json.loads(json.dumps(asdict(cfg), default=str)), "sizes": asdict(sizes)}
-    settings["config"].pop("llm", None)
-    lines += ["## Settings", "", "```json", json.dumps(settings, indent=2, default=str), "```", ""]
+    lines += per_task_video_lines(
+        state["eval"]["per_task"], report_dir, "Rollouts of the multi-task policy (lerobot-eval):"
+    )
+    lines += settings_lines(cfg, sizes)
     path = report_dir / "report.md"
     path.write_text("\n".join(lines))
     return path

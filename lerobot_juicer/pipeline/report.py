@@ -22,6 +22,28 @@ def rate(k: int, n: int) -> str:
     return f"{100 * k / n:.0f} % ({k} / {n})" if n else "– (0 / 0)"
 
 
+def per_task_video_lines(per_task: dict[str, dict], report_dir: Path, heading: str) -> list[str]:
+    """Copy each task's evaluation videos (`per_task[task]["videos"]`) into `report_dir`; Markdown lines
+    under `heading` listing them, none when there are none."""
+    videos = []
+    for task, result in per_task.items():
+        for i, video in enumerate(result.get("videos", [])):
+            dst = report_dir / f"rollout_{task}_{i}.mp4"
+            shutil.copy2(video, dst)
+            videos.append(f"- {task}: [{dst.name}]({dst.name})")
+    return [heading, "", *videos, ""] if videos else []
+
+
+def settings_lines(cfg, sizes) -> list[str]:
+    """The report's settings section: the pipeline config (an LLM API key redacted) and its sizes."""
+    from dataclasses import asdict
+
+    settings = {"config": json.loads(json.dumps(asdict(cfg), default=str)), "sizes": asdict(sizes)}
+    if (settings["config"].get("llm") or {}).get("api_key"):
+        settings["config"]["llm"]["api_key"] = "<redacted>"
+    return ["## Settings", "", "```json", json.dumps(settings, indent=2, default=str), "```", ""]
+
+
 def _plot_success(state: dict, path: Path) -> None:
     import matplotlib
 

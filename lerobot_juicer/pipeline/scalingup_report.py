@@ -8,12 +8,9 @@ Every figure comes from the stage results in `pipeline_state.json`: the explore 
 
 from __future__ import annotations
 
-import json
-import shutil
-from dataclasses import asdict
 from pathlib import Path
 
-from lerobot_juicer.pipeline.report import rate
+from lerobot_juicer.pipeline.report import per_task_video_lines, rate, settings_lines
 
 
 def task_rows(state: dict) -> list[dict]:
@@ -95,18 +92,10 @@ def write_report(out: Path, state: dict, cfg, sizes, instructions: dict[str, str
     if (root / "meta" / "info.json").exists():
         save_contact_sheet(load_dataset("local/explore", root), report_dir / "explore.png")
         lines += ["An explored episode (episode 0):", "", "![explore](explore.png)", ""]
-    videos = []
-    for task, result in evaluation["per_task"].items():
-        for i, video in enumerate(result.get("videos", [])):
-            dst = report_dir / f"rollout_{task}_{i}.mp4"
-            shutil.copy2(video, dst)
-            videos.append(f"- {task}: [{dst.name}]({dst.name})")
-    if videos:
-        lines += ["Rollouts of the distilled policy (lerobot-eval):", "", *videos, ""]
-    settings = {"config": json.loads(json.dumps(asdict(cfg), default=str)), "sizes": asdict(sizes)}
-    if settings["config"]["llm"].get("api_key"):
-        settings["config"]["llm"]["api_key"] = "<redacted>"
-    lines += ["## Settings", "", "```json", json.dumps(settings, indent=2, default=str), "```", ""]
+    lines += per_task_video_lines(
+        evaluation["per_task"], report_dir, "Rollouts of the distilled policy (lerobot-eval):"
+    )
+    lines += settings_lines(cfg, sizes)
     path = report_dir / "report.md"
     path.write_text("\n".join(lines))
     return path
