@@ -53,7 +53,7 @@ NOT_SETTINGS = ("num_workers",)
 # Sizes whose None means the task's own value (its episode length), which `task_version` covers.
 TASKS_OWN = ("episode_seconds",)
 # Settings added after cells were run: a file without one was run at this value.
-SETTING_DEFAULTS = {"screw": False}
+SETTING_DEFAULTS = {"screw": False, "harvest_attempts": None}
 Z_95 = 1.959963984540054  # standard normal quantile of 0.975
 
 
@@ -72,6 +72,11 @@ CONDITIONS: dict[str, Condition] = {
     "ta": Condition("+TA", sizes={"demos": 10, "harvest_episodes": 0}),
     "ci": Condition("+CI", sizes={"demos": 10, "augment": 0}),
     "taci": Condition("+TA&CI", sizes={"demos": 10}),
+    # Collect-and-infer JUICER's way: each of the 10 rollout slots is rolled out again after a failure,
+    # up to 5 times, so that nearer 10 successes are kept than the 1-4 of 10 plain rollouts.
+    "taci_collect": Condition(
+        "+TA&CI, up to 5 rollouts per kept one", sizes={"demos": 10, "harvest_attempts": 5}
+    ),
     "bc50": Condition("DP-BC, 50 demos", sizes={"demos": 50, **BC}),
     "bc10_pixels": Condition("DP-BC, 10 demos (cameras)", "quick_pixels", {"demos": 10, **BC}),
     "taci_pixels": Condition("+TA&CI (cameras)", "quick_pixels", {"demos": 10}),

@@ -7,6 +7,7 @@ import subprocess
 import pytest
 
 from benchmarks import data_efficiency as de
+from lerobot_juicer.pipeline.loop import PipelineConfig
 
 TASK, ROBOT = "peg_in_hole", "so100"
 
@@ -79,6 +80,19 @@ def test_screwed_cells_are_named_commanded_and_tabled_apart_and_older_files_read
         "b.json": _record("bc10", 0, 30, task="one_leg"),
     }
     assert [key[0] for key in de.group_rows(records)] == ["one_leg", "one_leg screwed"]
+
+
+def test_the_collect_cell_retries_rollouts_and_older_files_read_as_one_rollout_per_slot(tmp_path):
+    collect = de.make_cell("taci_collect", TASK, ROBOT, 0, 50)
+    taci = de.make_cell("taci", TASK, ROBOT, 0, 50)
+    assert collect.pipeline.sizes().harvest_attempts == 5 and taci.pipeline.sizes().harvest_attempts is None
+    assert collect.settings["harvest_episodes"] == taci.settings["harvest_episodes"] == 10
+    assert de.first_difference(taci.settings, collect.settings) == "condition: 'taci' vs 'taci_collect'"
+    # A file from before the field holds a plain TA&CI cell: one rollout per slot.
+    older = {k: v for k, v in taci.settings.items() if k != "harvest_attempts"}
+    assert de.is_done(_written(tmp_path, "peg_in_hole_taci_s0", older), taci.settings)
+    with pytest.raises(ValueError, match="--harvest_attempts must be positive"):
+        PipelineConfig(harvest_attempts=0)
 
 
 def _written(results_dir, name: str, settings: dict):

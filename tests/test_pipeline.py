@@ -20,10 +20,13 @@ def test_quick_pipeline_runs_end_to_end_and_resumes(tmp_path):
         retrain_steps=20,
         eval_episodes=1,
         harvest_episodes=1,
+        harvest_attempts=2,  # the one slot rolled out again after a failure
     )
     state = run(cfg)
     assert [name for name, _ in STAGES] == [k for k in state if not k.startswith("_")]
     assert state["demos"]["episodes"] == 2 and state["augment"]["episodes"] >= 1
+    harvest = state["harvest"]
+    assert harvest["rollouts"] == 2 or (harvest["rollouts"], harvest["episodes"]) == (1, 1)
     for stage in ("eval_1", "eval_2"):  # each evaluation's figure is lerobot-eval's, episode by episode
         info = json.loads((tmp_path / "p" / stage / "eval_info.json").read_text())
         per_episode = [bool(x) for task in info["per_task"] for x in task["metrics"]["successes"]]

@@ -70,12 +70,15 @@ def test_resume_records_hold_the_recipes_flags_and_no_api_key():
     # The default recipe's record does not name the recipe: folders from before recipes still resume.
     assert set(juicer) == {
         "env", "preset", "seed", "demos", "augment", "train_steps", "retrain_steps", "eval_episodes",
-        "harvest_episodes", "episode_seconds", "sizes",
+        "harvest_episodes", "harvest_attempts", "episode_seconds", "sizes",
     }  # fmt: skip
     # A folder whose record lacks an option this run leaves off resumes; one this run turns on does not.
-    older = {k: v for k, v in juicer.items() if k != "episode_seconds"}
+    older = {k: v for k, v in juicer.items() if k not in ("episode_seconds", "harvest_attempts")}
     older["env"] = {k: v for k, v in juicer["env"].items() if k != "screw"}
+    older["sizes"] = {k: v for k, v in juicer["sizes"].items() if k != "harvest_attempts"}
     assert resume_differences(older, juicer) == []
+    collect = config_record(PipelineConfig(harvest_attempts=5))
+    assert resume_differences(older, collect) == ["harvest_attempts", "sizes.harvest_attempts"]
     screwed = config_record(PipelineConfig(env=PipelineEnvConfig(screw=True), episode_seconds=30.0))
     assert resume_differences(older, screwed) == ["env.screw", "episode_seconds", "sizes.episode_seconds"]
     cfg = PipelineConfig(recipe="scalingup", env=PipelineEnvConfig(task="transport"))

@@ -55,6 +55,10 @@ class Preset:
     num_workers: int = 8
     # Every stage's episode length in seconds (demos, augmentation, rollouts, evaluation); None: the task's.
     episode_seconds: float | None = None
+    # Rollouts the harvest tries per episode slot: None runs `harvest_episodes` rollouts and keeps the
+    # successful ones; k rolls a slot out again after a failure, up to k times, so that nearer
+    # `harvest_episodes` are kept (JUICER collects until it has its successes).
+    harvest_attempts: int | None = None
 
 
 # `quick` fits a 2-core CPU (its policy is `lerobot_juicer/configs/juicer_dp_quick.json`: clean-chunk
@@ -112,7 +116,7 @@ def check_assembly_task(task: str, robot: str) -> None:
 
 
 # Size flags that must be positive (the others may be 0: that stage then makes nothing).
-POSITIVE_SIZES = ("demos", "train_steps", "eval_episodes", "explore_episodes")
+POSITIVE_SIZES = ("demos", "train_steps", "eval_episodes", "explore_episodes", "harvest_attempts")
 # Flags every recipe reads.
 SHARED_FLAGS = ("env", "preset", "seed")
 
@@ -137,6 +141,8 @@ class PipelineConfig:
     retrain_steps: int | None = None
     eval_episodes: int | None = None
     harvest_episodes: int | None = None
+    # juicer: rollouts tried per harvest slot until one succeeds (None: one; every rollout counts).
+    harvest_attempts: int | None = None
     # scalingup: successful episodes juicer-explore keeps per task.
     explore_episodes: int | None = None
     # Episodes' length in seconds (None: the preset's; juicer: every stage's, multitask and scalingup:
@@ -467,6 +473,7 @@ def stage_harvest(ctx: Context) -> dict:
             seed=ctx.cfg.seed + 20_000,
             overwrite=True,
             batch_size=min(5, ctx.sizes.harvest_episodes),
+            max_attempts=ctx.sizes.harvest_attempts or 1,
         )
     )
     return {
@@ -521,6 +528,7 @@ JUICER = Recipe(
         "retrain_steps",
         "eval_episodes",
         "harvest_episodes",
+        "harvest_attempts",
         "episode_seconds",
     ),
     env_flags=("screw",),
