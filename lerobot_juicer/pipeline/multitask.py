@@ -43,7 +43,8 @@ logger = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class MultitaskPreset:
-    """Sizes of every stage; `quick` fits a 2-core CPU, `paper` is JUICER's scale for GPU users."""
+    """Sizes of every stage; `quick` is the juicer recipe's camera sizes (hours on a 2-core CPU: a camera
+    policy's training step costs seconds there, see the README), `paper` is JUICER's scale for GPU users."""
 
     demos: int  # per task
     augment: int  # per task
