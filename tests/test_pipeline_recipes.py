@@ -5,8 +5,8 @@ import sys
 import pytest
 
 from lerobot_juicer.pipeline.loop import PipelineConfig, PipelineEnvConfig, config_record, resume_differences
-from lerobot_juicer.pipeline.recipes import RECIPES, get_recipe
-from lerobot_juicer.pipeline.scalingup import check_text_encoder, unseen_instructions_warning
+from lerobot_juicer.pipeline.recipes import RECIPES, check_text_encoder, get_recipe
+from lerobot_juicer.pipeline.scalingup import unseen_instructions_warning
 from lerobot_juicer.policies.juicer_dp.language_juicer_dp import TextEncoderUnavailableError
 from lerobot_juicer.scripts.juicer_pipeline import main
 

@@ -36,7 +36,7 @@ from lerobot_juicer.pipeline.loop import (
     per_task_results,
     training_set,
 )
-from lerobot_juicer.pipeline.recipes import Recipe, env_of_world
+from lerobot_juicer.pipeline.recipes import Recipe, check_text_encoder, env_of_world
 
 logger = logging.getLogger(__name__)
 
@@ -142,8 +142,6 @@ def eval_env(ctx: Context, task: str | None = None):
 
 # ---------------------------------------------------------------- stages
 def stage_data(ctx: Context) -> dict:
-    from lerobot_juicer.pipeline.scalingup import check_text_encoder
-
     check_text_encoder(ctx.sizes.text_encoder)  # before the demonstrations' minutes, not at training
     per_task = {}
     for task in tasks_of(ctx):

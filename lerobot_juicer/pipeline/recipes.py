@@ -3,7 +3,8 @@
 A recipe is a list of stages run by the one stage machinery of `loop.py` (state file, resume only on an
 identical config, LeRobot children that die with the pipeline), its presets, the `--env.task` names it
 takes and the `PipelineConfig` flags it reads. Recipes are imported only when named, so parsing a
-command loads neither's dependencies.
+command loads no recipe's dependencies. The checks recipes share (a task of the other world, a text
+encoder that cannot load) live here too.
 """
 
 from __future__ import annotations
@@ -67,3 +68,20 @@ def env_of_world(task: str, robot: str, own: type, other: type, other_hint: str)
         except ValueError:
             raise error from None
         raise ValueError(f"--env.task={task} is {other_hint}") from None
+
+
+def check_text_encoder(name_or_path: str) -> None:
+    """Fails, with juicer_dp's one-line message, when the text encoder's tokenizer cannot be loaded: before
+    a language recipe's data-making minutes rather than at training."""
+    from transformers import AutoTokenizer
+
+    from lerobot_juicer.policies.juicer_dp.language_juicer_dp import (
+        TextEncoderUnavailableError,
+        text_encoder_error,
+    )
+
+    try:
+        AutoTokenizer.from_pretrained(name_or_path)
+    except (OSError, ValueError) as error:
+        message = text_encoder_error(name_or_path, error).replace("--policy.text_encoder", "--text_encoder")
+        raise TextEncoderUnavailableError(message) from None

@@ -29,7 +29,7 @@ from lerobot_juicer.pipeline.loop import (
     per_task_results,
     training_set,
 )
-from lerobot_juicer.pipeline.recipes import Recipe, env_of_world
+from lerobot_juicer.pipeline.recipes import Recipe, check_text_encoder, env_of_world
 
 logger = logging.getLogger(__name__)
 
@@ -118,23 +118,6 @@ def unseen_instructions_warning(known: list[str], env_instructions: dict[str, st
         f"evaluated tasks: {listed}; their success measures a guess (explore more episodes of them: "
         "--explore_episodes, or another --llm)"
     )
-
-
-def check_text_encoder(name_or_path: str) -> None:
-    """Fails, with juicer_dp's one-line message, when the text encoder's tokenizer cannot be loaded: before
-    the exploration's minutes rather than at training."""
-    from transformers import AutoTokenizer
-
-    from lerobot_juicer.policies.juicer_dp.language_juicer_dp import (
-        TextEncoderUnavailableError,
-        text_encoder_error,
-    )
-
-    try:
-        AutoTokenizer.from_pretrained(name_or_path)
-    except (OSError, ValueError) as error:
-        message = text_encoder_error(name_or_path, error).replace("--policy.text_encoder", "--text_encoder")
-        raise TextEncoderUnavailableError(message) from None
 
 
 def _training_copy(source: Path, root: Path, repo_id: str) -> None:
