@@ -391,7 +391,8 @@ def test_page_shows_saved_marks_and_edits_them_again(browser, hold_root):
 
 def test_furniture_proposals_are_one_per_insertion_not_per_grasp():
     """JUICER's counts (one_leg 1, square_table 4) are insertions: the leg's grasp and a screw's re-grasps
-    of a seated leg are not bottlenecks there, while peg_in_hole keeps its grasp."""
+    of a seated leg are not bottlenecks there, while peg_in_hole keeps its grasp (round_table's and the
+    lamp's named grasps: `test_experts.py`, on the experts' episodes)."""
     from dataclasses import replace
 
     from lerobot_juicer.datagen.annotation.flags import AUTO_ANNOTATION, propose_episode_bottlenecks
@@ -407,7 +408,13 @@ def test_furniture_proposals_are_one_per_insertion_not_per_grasp():
     states += [env.get_state()] * 4
     gripper = np.array([60.0, 0.0, 0.0, 0.0, 0.0, 60.0, 0.0])  # a grasp at frame 1, a re-grasp at frame 6
     assert propose_episode_bottlenecks(env, np.stack(states), gripper, AUTO_ANNOTATION["one_leg"]) == [3]
-    with_grasps = replace(AUTO_ANNOTATION["one_leg"], grasps=True)
+    with_grasps = replace(AUTO_ANNOTATION["one_leg"], grasp_parts=None)
     assert propose_episode_bottlenecks(env, np.stack(states), gripper, with_grasps) == [0, 3, 4]
-    assert AUTO_ANNOTATION["peg_in_hole"].grasps and not AUTO_ANNOTATION["square_table"].grasps
+    # A named part's grasp is marked only where the jaws close on it: here they close on air.
+    leg_grasp = replace(AUTO_ANNOTATION["one_leg"], grasp_parts=("leg",))
+    assert propose_episode_bottlenecks(env, np.stack(states), gripper, leg_grasp) == [3]
+    assert (
+        AUTO_ANNOTATION["peg_in_hole"].grasp_parts is None
+        and AUTO_ANNOTATION["square_table"].grasp_parts == ()
+    )
     env.close()

@@ -1,5 +1,7 @@
 """Scripted experts: the registry, a fast success check, and the per-robot × task success rate."""
 
+from dataclasses import replace
+
 import mujoco
 import numpy as np
 import pytest
@@ -323,6 +325,31 @@ def test_the_square_table_expert_skips_the_legs_already_in_and_inserts_the_one_l
     assert expert._experts[1].planning_time > 0.0
 
 
+def _bottleneck_parts(env, episode) -> list[str]:
+    """What each automatic bottleneck of `episode` is, in order: "<part> grasp" for a frame just before the
+    jaws close on a part, "<part>" for an insertion's start."""
+    from lerobot_juicer.datagen.annotation.flags import (
+        AUTO_ANNOTATION,
+        _grasped_part,
+        propose_episode_bottlenecks,
+    )
+
+    cfg = AUTO_ANNOTATION[env.task]
+    states = np.stack([f.sim_state for f in episode.frames])
+    gripper = np.array([f.action[-1] for f in episode.frames])
+    marks = propose_episode_bottlenecks(env, states, gripper, cfg)
+    insertions = propose_episode_bottlenecks(env, states, gripper, replace(cfg, grasp_parts=()))
+    parts = [a.child for a in env.task_impl.assemblies]  # insertions are found in this order
+    out = []
+    for mark in marks:
+        if mark in insertions:
+            out.append(parts[insertions.index(mark)])
+        else:
+            window = states[mark : mark + cfg.frames_before_close + cfg.grasp_contact_frames]
+            out.append(f"{_grasped_part(env, window, tuple(parts))} grasp")
+    return out
+
+
 @pytest.mark.slow
 def test_the_round_table_expert_stands_the_leg_in_the_hub_and_sets_the_base_on_it():
     """Two pick-and-inserts with different grasps in one episode: the leg held across its middle and
@@ -333,6 +360,8 @@ def test_the_round_table_expert_stands_the_leg_in_the_hub_and_sets_the_base_on_i
     assert env.info()["parts_assembled"] == 2
     leg, base = expert._experts
     assert leg.config.grasp != base.config.grasp and base.config.reaim_heights == ()
+    # JUICER's 3 bottlenecks: the leg's grasp and the two insertions (the base's grasp is not one).
+    assert _bottleneck_parts(env, episode) == ["leg grasp", "leg", "base"]
 
 
 @pytest.mark.slow
@@ -344,6 +373,8 @@ def test_the_lamp_expert_stands_the_rolling_bulb_in_the_socket_and_sets_the_shad
     assert env.info()["parts_assembled"] == 2
     bulb, shade = expert._experts
     assert bulb.config.grasp != shade.config.grasp and shade.config.reaim_heights == ()
+    # JUICER's lamp bottlenecks but its base's grasp (the base is not picked here): 4 of its 5.
+    assert _bottleneck_parts(env, episode) == ["bulb grasp", "bulb", "shade grasp", "shade"]
 
 
 @pytest.mark.slow
@@ -359,3 +390,5 @@ def test_the_screwed_lamp_expert_turns_the_bulb_home_and_places_the_shade_once()
     assert env.task_impl.describe(env)["threads"][0]["turns"] > 1.0
     bulb, shade = expert._experts
     assert bulb._twists > 1 and shade._twists == 0 and shade._reinserts == 0
+    # The twists' re-grasps of the seated bulb are not bottlenecks: the same four as without the thread.
+    assert _bottleneck_parts(env, episode) == ["bulb grasp", "bulb", "shade grasp", "shade"]

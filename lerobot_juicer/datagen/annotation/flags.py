@@ -75,10 +75,15 @@ class AutoAnnotationConfig:
     # the close starts the bottleneck is placed: the precise pre-grasp pose, jaws still open.
     close_drop: float = 0.5
     frames_before_close: int = 2
-    # Whether every grasp is a bottleneck, or only the insertions (JUICER's furniture: one per insertion,
-    # 1 for one_leg and 4 for square_table; round_table 3 with its leg's grasp, 2 here; a screw's
-    # re-grasps of a seated part are not bottlenecks).
-    grasps: bool = True
+    # Which grasps are bottlenecks: None, every one; otherwise the first grasp of each part named (the
+    # precise pick before a part's journey), none for (). JUICER's furniture counts per demonstration
+    # (its Table IV): one_leg 1 and square_table 4, their insertions; round_table 3, its two insertions
+    # and the leg's grasp; lamp 5, of which the 4 here are its two insertions and the bulb's and shade's
+    # grasps (its base is not picked here). A screw's re-grasps of a seated part are never a part's first.
+    grasp_parts: tuple[str, ...] | None = None
+    # Frames after a close starts within which the grasped part is the one the jaws then touch (a thin
+    # part, the lamp's bulb, is touched 35 frames after the close starts: the jaws travel from wide open).
+    grasp_contact_frames: int = 60
     # The held part's horizontal distance to its assembled position (m) under which an insertion begins.
     insertion_radius: float = 0.006
     # Height above the assembled position (m) under which the insertion counts as begun.
@@ -87,10 +92,12 @@ class AutoAnnotationConfig:
 
 AUTO_ANNOTATION: dict[str, AutoAnnotationConfig] = {
     "peg_in_hole": AutoAnnotationConfig(),
-    "one_leg": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04, grasps=False),
-    "square_table": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04, grasps=False),
-    "round_table": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04, grasps=False),
-    "lamp": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04, grasps=False),
+    "one_leg": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04, grasp_parts=()),
+    "square_table": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04, grasp_parts=()),
+    "round_table": AutoAnnotationConfig(insertion_radius=0.005, insertion_height=0.04, grasp_parts=("leg",)),
+    "lamp": AutoAnnotationConfig(
+        insertion_radius=0.005, insertion_height=0.04, grasp_parts=("bulb", "shade")
+    ),
 }
 
 
@@ -101,10 +108,17 @@ def propose_episode_bottlenecks(
     from lerobot_juicer.envs.tasks.assembly import relative_pose
 
     marks: list[int] = []
-    if cfg.grasps:
-        closing = np.concatenate([[False], np.diff(gripper) < -cfg.close_drop])
-        starts = np.flatnonzero(closing[1:] & ~closing[:-1]) + 1
-        marks += [max(0, int(s) - cfg.frames_before_close) for s in starts]
+    closing = np.concatenate([[False], np.diff(gripper) < -cfg.close_drop])
+    starts = np.flatnonzero(closing[1:] & ~closing[:-1]) + 1
+    picked: set[str] = set()
+    for start in starts:
+        start = int(start)
+        if cfg.grasp_parts is not None:
+            part = _grasped_part(env, states[start : start + cfg.grasp_contact_frames], cfg.grasp_parts)
+            if part is None or part in picked:
+                continue
+            picked.add(part)
+        marks.append(max(0, start - cfg.frames_before_close))
     for assembly in env.task_impl.assemblies:
         target = np.asarray(assembly.rel_pos)
         for i, state in enumerate(states):
@@ -115,6 +129,18 @@ def propose_episode_bottlenecks(
                 marks.append(i)
                 break
     return sorted(set(marks))
+
+
+def _grasped_part(env, states: np.ndarray, parts: tuple[str, ...]) -> str | None:
+    """The first of `parts` the gripper touches over `states` (the frames of a close), or None."""
+    from lerobot_juicer.envs.tasks.assembly import touches
+
+    for state in states:
+        env.set_state(state)
+        for part in parts:
+            if touches(env.model, env.data, part, env.gripper_geoms):
+                return part
+    return None
 
 
 def propose_bottlenecks(dataset, env, cfg: AutoAnnotationConfig | None = None) -> dict[int, list[int]]:
