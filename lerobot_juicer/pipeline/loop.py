@@ -27,7 +27,7 @@ from typing import Any
 from lerobot_juicer.datagen.dataset.fingerprint import canonical, describe, differing_fields, flatten
 from lerobot_juicer.errors import UserError
 from lerobot_juicer.explore.llm.config import LLMConfig
-from lerobot_juicer.pipeline.recipes import DEFAULT_RECIPE, Recipe, env_of_world, get_recipe
+from lerobot_juicer.pipeline.recipes import DEFAULT_RECIPE, Recipe, env_of_world, get_recipe, load_presets
 from lerobot_juicer.processes import run_child
 
 logger = logging.getLogger(__name__)
@@ -63,10 +63,7 @@ class Preset:
 
 # `quick` fits a 2-core CPU (its policy is `lerobot_juicer/configs/juicer_dp_quick.json`: clean-chunk
 # prediction at a high learning rate, what a short CPU run fits, see docs/NOTES.md); `paper` is JUICER's scale.
-PRESETS: dict[str, Preset] = {
-    name: Preset(**{**sizes, "policy_args": tuple(sizes["policy_args"])})
-    for name, sizes in json.loads(Path(__file__).with_name("presets.json").read_text()).items()
-}
+PRESETS: dict[str, Preset] = load_presets(Preset, Path(__file__).with_name("presets.json"))
 # preset -> task -> the sizes that differ for that task: `paper` on JUICER's furniture takes its data
 # mixture (Table V: 50 demos, 50 kept rollouts, the TA & CI augmentation count) and its evaluation cap
 # (1,000 steps at 10 Hz per assembled pair).

@@ -36,7 +36,7 @@ from lerobot_juicer.pipeline.loop import (
     per_task_results,
     training_set,
 )
-from lerobot_juicer.pipeline.recipes import Recipe, check_text_encoder, env_of_world
+from lerobot_juicer.pipeline.recipes import Recipe, check_text_encoder, env_of_world, load_presets
 
 logger = logging.getLogger(__name__)
 
@@ -64,10 +64,9 @@ class MultitaskPreset:
     episode_seconds: float | None = None
 
 
-PRESETS: dict[str, MultitaskPreset] = {
-    name: MultitaskPreset(**{**sizes, "policy_args": tuple(sizes["policy_args"])})
-    for name, sizes in json.loads(Path(__file__).with_name("multitask_presets.json").read_text()).items()
-}
+PRESETS: dict[str, MultitaskPreset] = load_presets(
+    MultitaskPreset, Path(__file__).with_name("multitask_presets.json")
+)
 # The furniture's `paper` data sizes are JUICER's, as in the juicer recipe (collect-and-infer's aside).
 MULTITASK_TASK_SIZES = {
     preset: {

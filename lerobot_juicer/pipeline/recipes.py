@@ -10,8 +10,10 @@ encoder that cannot load) live here too.
 from __future__ import annotations
 
 import importlib
+import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 # name -> "module:attribute" of its `Recipe`, in the order `--recipe`'s choices are listed.
@@ -47,6 +49,14 @@ class Recipe:
     summary: Callable[[dict], str]
     # preset name -> task -> the preset's fields that differ for that task (applied before size flags).
     task_sizes: dict[str, dict[str, dict]] = field(default_factory=dict)
+
+
+def load_presets(preset_class: type, path: Path) -> dict[str, Any]:
+    """preset name -> `preset_class` of its sizes, from a JSON file of them (policy flags as a tuple)."""
+    return {
+        name: preset_class(**{**sizes, "policy_args": tuple(sizes["policy_args"])})
+        for name, sizes in json.loads(path.read_text()).items()
+    }
 
 
 def get_recipe(name: str) -> Recipe:

@@ -29,7 +29,7 @@ from lerobot_juicer.pipeline.loop import (
     per_task_results,
     training_set,
 )
-from lerobot_juicer.pipeline.recipes import Recipe, check_text_encoder, env_of_world
+from lerobot_juicer.pipeline.recipes import Recipe, check_text_encoder, env_of_world, load_presets
 
 logger = logging.getLogger(__name__)
 
@@ -61,10 +61,9 @@ class ScalingUpPreset:
     video_size: int = 224
 
 
-PRESETS: dict[str, ScalingUpPreset] = {
-    name: ScalingUpPreset(**{**sizes, "policy_args": tuple(sizes["policy_args"])})
-    for name, sizes in json.loads(Path(__file__).with_name("scalingup_presets.json").read_text()).items()
-}
+PRESETS: dict[str, ScalingUpPreset] = load_presets(
+    ScalingUpPreset, Path(__file__).with_name("scalingup_presets.json")
+)
 
 
 def check_tabletop_task(task: str, robot: str) -> None:
