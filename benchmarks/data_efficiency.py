@@ -333,7 +333,10 @@ def wilson_interval(successes: int, episodes: int, z: float = Z_95) -> tuple[flo
     denom = 1 + z2 / episodes
     centre = (p + z2 / (2 * episodes)) / denom
     half = z * math.sqrt(p * (1 - p) / episodes + z2 / (4 * episodes**2)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # At no success (every success) the bound is exactly 0 (1); rounding must not put it past the rate.
+    lo = 0.0 if successes == 0 else max(0.0, centre - half)
+    hi = 1.0 if successes == episodes else min(1.0, centre + half)
+    return lo, hi
 
 
 @dataclass

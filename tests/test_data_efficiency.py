@@ -162,6 +162,16 @@ def test_report_pools_seeds_and_writes_table_and_plot(tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
 
 
+def test_a_cell_without_a_success_or_without_a_failure_is_plotted(tmp_path):
+    # Wilson's bounds at 0/n and n/n are exactly 0 and 1: the plot's error bars never dip below zero.
+    assert de.wilson_interval(0, 50)[0] == 0.0 and de.wilson_interval(50, 50)[1] == 1.0
+    _write(tmp_path, "peg_in_hole_bc10_s0", _record("bc10", 0, 0))
+    _write(tmp_path, "peg_in_hole_taci_s0", _record("taci", 0, 50))
+    md, png = de.write_report(tmp_path)
+    assert "| 0/50 | 0 % – 7 % |" in md.read_text() and "| 50/50 | 93 % – 100 % |" in md.read_text()
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 def test_report_refuses_to_pool_cells_with_other_settings(tmp_path):
     _write(tmp_path, "peg_in_hole_bc10_s0", _record("bc10", 0, 20))
     _write(tmp_path, "peg_in_hole_bc10_s1", _record("bc10", 1, 25, train_steps=900))
