@@ -582,19 +582,27 @@ def run(cfg: PipelineConfig) -> dict:
             )
     ctx.state["_config"] = config
     for name, stage in recipe.stages:
-        if name in ctx.state:
-            logger.info("[%s] done earlier, skipped", name)
-            continue
-        logger.info("[%s] running", name)
-        start = time.perf_counter()
-        result = stage(ctx)
-        result["stage_seconds"] = round(time.perf_counter() - start, 1)
-        ctx.state[name] = result
-        ctx.save()
-        logger.info(
-            "[%s] done in %.0f s: %s",
-            name,
-            result["stage_seconds"],
-            {k: v for k, v in result.items() if k not in ("videos", "rejections")},
-        )
+        run_stage(ctx, name, stage)
     return ctx.state
+
+
+def run_stage(ctx: Context, name: str, stage: Callable[[Context], dict], label: str | None = None) -> dict:
+    """`stage(ctx)`'s result, recorded as `name` in `ctx.state` and saved with its time, unless a
+    completed run recorded it before; logged as `[label]` (default `name`)."""
+    label = label or name
+    if name in ctx.state:
+        logger.info("[%s] done earlier, skipped", label)
+        return ctx.state[name]
+    logger.info("[%s] running", label)
+    start = time.perf_counter()
+    result = stage(ctx)
+    result["stage_seconds"] = round(time.perf_counter() - start, 1)
+    ctx.state[name] = result
+    ctx.save()
+    logger.info(
+        "[%s] done in %.0f s: %s",
+        label,
+        result["stage_seconds"],
+        {k: v for k, v in result.items() if k not in ("videos", "rejections")},
+    )
+    return result

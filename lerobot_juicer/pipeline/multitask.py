@@ -18,8 +18,6 @@ Collect-and-infer is the juicer recipe's; this one asks what sharing one network
 from __future__ import annotations
 
 import json
-import logging
-import time
 from dataclasses import dataclass, replace
 from functools import partial
 from pathlib import Path
@@ -34,11 +32,10 @@ from lerobot_juicer.pipeline.loop import (
     lerobot_eval,
     lerobot_train,
     per_task_results,
+    run_stage,
     training_set,
 )
 from lerobot_juicer.pipeline.recipes import Recipe, check_text_encoder, env_of_world, load_presets
-
-logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -117,14 +114,7 @@ def task_context(ctx: Context, task: str) -> Context:
 
 def run_once(sub: Context, name: str, stage) -> dict:
     """`stage(sub)` recorded as `name` in the task's state, unless it completed before."""
-    if name not in sub.state:
-        logger.info("[%s] %s running", sub.cfg.env.task, name)
-        start = time.perf_counter()
-        result = stage(sub)
-        result["stage_seconds"] = round(time.perf_counter() - start, 1)
-        sub.state[name] = result
-        sub.save()
-    return sub.state[name]
+    return run_stage(sub, name, stage, label=f"{sub.cfg.env.task}: {name}")
 
 
 def _task_data(sub: Context) -> list[Path]:

@@ -81,8 +81,8 @@ class AutoAnnotationConfig:
     # and the leg's grasp; lamp 5, of which the 4 here are its two insertions and the bulb's and shade's
     # grasps (its base is not picked here). A screw's re-grasps of a seated part are never a part's first.
     grasp_parts: tuple[str, ...] | None = None
-    # Frames after a close starts within which the grasped part is the one the jaws then touch (a thin
-    # part, the lamp's bulb, is touched 35 frames after the close starts: the jaws travel from wide open).
+    # Frames after a close starts within which the grasped part is the one the jaws then touch; a thin
+    # part (the lamp's bulb) is touched late in the close, the jaws travelling from wide open.
     grasp_contact_frames: int = 60
     # The held part's horizontal distance to its assembled position (m) under which an insertion begins.
     insertion_radius: float = 0.006
