@@ -24,7 +24,13 @@ def test_an_unknown_recipe_is_one_line_listing_the_choices(monkeypatch):
     message = _one_line_exit(monkeypatch, "--recipe=dagger")
     assert message == "juicer-pipeline: unknown recipe 'dagger'; choose one of: juicer, scalingup, multitask"
     assert list(RECIPES) == ["juicer", "scalingup", "multitask"]
-    assert [name for name, _ in get_recipe("scalingup").stages] == ["explore", "train", "eval", "report"]
+    assert [name for name, _ in get_recipe("scalingup").stages] == [
+        "explore",
+        "train",
+        "eval",
+        "language",
+        "report",
+    ]
 
 
 def test_each_recipe_points_the_others_tasks_to_it(monkeypatch):
@@ -47,6 +53,13 @@ def test_each_recipe_has_its_default_task_output_and_sizes():
     assert (scalingup.env.task, str(scalingup.output_dir)) == ("drawer", "outputs/scalingup/drawer")
     sizes = scalingup.sizes()
     assert (sizes.explore_episodes, sizes.obs_type) == (3, "state")
+    # drawer's evaluation episodes are longer than the other domains' at the quick preset; a flag still wins.
+    assert sizes.episode_seconds == 60.0
+    assert (
+        PipelineConfig(recipe="scalingup", env=PipelineEnvConfig(task="transport")).sizes().episode_seconds
+        == 40.0
+    )
+    assert PipelineConfig(recipe="scalingup", episode_seconds=20.0).sizes().episode_seconds == 20.0
     paper = PipelineConfig(recipe="scalingup", preset="paper", text_encoder="/models/clip").sizes()
     assert (paper.obs_type, paper.image_height, paper.image_width) == ("pixels_agent_pos", 160, 240)
     assert "--policy.cameras=[front,wrist]" in paper.policy_args and paper.text_encoder == "/models/clip"

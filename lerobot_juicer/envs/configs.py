@@ -218,10 +218,11 @@ class JuicerEnvConfig(EnvConfig):
             )
         return out
 
-    def generation_kwargs(self) -> dict:
-        """The generators' env: driven in joint space (experts and policies command joint targets), ending
-        on success; the recorded action space is converted afterwards."""
-        return self.sim_kwargs(action_space="joint", terminate_on_success=True)
+    def generation_kwargs(self, task: str | None = None) -> dict:
+        """The generators' env for `task` (default: the config's one task): driven in joint space (experts
+        and policies command joint targets), ending on success; the recorded action space is converted
+        afterwards."""
+        return self.sim_kwargs(task, action_space="joint", terminate_on_success=True)
 
     def dataset_features(self, use_video: bool = True) -> dict[str, dict]:
         """LeRobotDataset features for recordings of this env: the real follower's schema."""
@@ -288,11 +289,40 @@ class JuicerTabletopEnvConfig(JuicerEnvConfig):
     task: str | None = "balance"
     # transport's toys: the 22 training shapes or the 8 held-out ones.
     toy_split: str = "train"
+    # Evaluation of language following: each task is described to the policy by the instruction of the
+    # task this many places after it in `task` (cyclically); its success check stays its own. 0: its own.
+    instruction_shift: int = 0
 
     def __post_init__(self):
         if self.toy_split not in TOY_SPLITS:
             raise ValueError(f"unknown toy_split {self.toy_split!r}; choose one of: {', '.join(TOY_SPLITS)}")
         super().__post_init__()
+        n = len(self.task_names())
+        if self.instruction_shift % n == 0 and self.instruction_shift:
+            raise ValueError(
+                f"--env.instruction_shift={self.instruction_shift} describes each of the {n} tasks of "
+                f"--env.task={self.task} by its own instruction; pick a shift that is not a multiple of {n}"
+                + (" (and several tasks, e.g. a domain such as drawer)" if n == 1 else "")
+            )
+
+    def described_as(self, task: str) -> str:
+        """The task whose instruction describes `task` to the policy (itself unless `instruction_shift`)."""
+        tasks = self.task_names()
+        return tasks[(tasks.index(task) + self.instruction_shift) % len(tasks)]
+
+    def sim_kwargs(self, task: str | None = None, **overrides) -> dict:
+        kwargs = super().sim_kwargs(task, **overrides)
+        if self.instruction_shift and "instruction" not in overrides:
+            kwargs["instruction"] = get_task_class(self.described_as(kwargs["task"])).instruction
+        return kwargs
+
+    def generation_kwargs(self, task: str | None = None) -> dict:
+        if self.instruction_shift:
+            raise ValueError(
+                "--env.instruction_shift labels episodes with another task's instruction; it is for "
+                "lerobot-eval only: generate data with --env.instruction_shift=0"
+            )
+        return super().generation_kwargs(task)
 
     def task_names(self) -> list[str]:
         return domain_tasks(self.task or "")

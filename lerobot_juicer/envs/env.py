@@ -90,6 +90,7 @@ class JuicerEnv(gym.Env):
         terminate_on_success: bool = True,
         render_mode: str = "rgb_array",
         robot_model: str | None = None,
+        instruction: str | None = None,
     ):
         self.robot: RobotSpec = get_robot(robot)
         self.task_impl = get_task_class(task)(**(task_options or {}))
@@ -109,7 +110,9 @@ class JuicerEnv(gym.Env):
         self.terminate_on_success = terminate_on_success
         self.metadata = {**self.metadata, "render_fps": fps}
         self.task = self.task_impl.name
-        self.task_description = self.task_impl.description
+        # What the env tells a policy its task is (`task_description`); another task's instruction tests
+        # whether a policy follows language. Success is always this task's own.
+        self.task_description = instruction or self.task_impl.description
 
         self.mj_spec = build_scene(self.robot, self.task_impl, self.options)
         self.model = self.mj_spec.compile()

@@ -325,7 +325,7 @@ def make_producer(cfg: ExploreCommandConfig, tasks: list[str]) -> TaskExplorer:
     else:
         factory = LLMPlanFactory(cfg.llm, str(cfg.cache_folder()), cfg.planner, cfg.offline)
         explore = ExploreProducer(plan_factory=factory, retry=cfg.retry, planner="llm")
-    kwargs = {t: cfg.env.sim_kwargs(t, action_space="joint", terminate_on_success=True) for t in tasks}
+    kwargs = {t: cfg.env.generation_kwargs(t) for t in tasks}
     tally = Tally(str(WorkDir(cfg.dataset.local_root()).path / TALLY_FOLDER))
     return TaskExplorer(explore, tasks, cfg.dataset.num_episodes, kwargs, cfg.filter, tally)
 

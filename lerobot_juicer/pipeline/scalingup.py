@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import json
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from lerobot_juicer.pipeline.loop import (
@@ -64,6 +64,10 @@ class ScalingUpPreset:
 PRESETS: dict[str, ScalingUpPreset] = load_presets(
     ScalingUpPreset, Path(__file__).with_name("scalingup_presets.json")
 )
+# preset -> `--env.task` -> sizes that differ from the preset's (size flags still override them). A
+# drawer task opens a drawer, places the object and closes it: its evaluation episodes get the time most
+# of the oracle's kept episodes need, not the quick preset's 40 s.
+TASK_SIZES: dict[str, dict[str, dict]] = {"quick": {"drawer": {"episode_seconds": 60.0}}}
 
 
 def check_tabletop_task(task: str, robot: str) -> None:
@@ -213,6 +217,37 @@ def stage_eval(ctx: Context) -> dict:
     return {"success": info["overall"]["pc_success"] / 100.0, "episodes": n, "per_task": per_task}
 
 
+def stage_language(ctx: Context) -> dict:
+    """Language following: lerobot-eval of the distilled policy with every task described by the next
+    task's instruction (`--env.instruction_shift=1`), success still judged by the task's own check. A
+    policy that follows its instruction does the other task and fails; one that ignores it does not.
+    The score is the mean over tasks of the success with the right instruction minus this one's, in
+    points. A policy without language has nothing to test."""
+    trained, own = ctx.state["train"], ctx.state["eval"]
+    tasks = tabletop_env(ctx).task_names()
+    if not trained["language"] or len(tasks) < 2:
+        return {"skipped": "the distilled policy is not language-conditioned"}
+    env = replace(tabletop_env(ctx), instruction_shift=1)
+    flags = [*env_flags("juicer_tabletop", env, ctx.sizes.video_size), "--env.instruction_shift=1"]
+    n = ctx.sizes.eval_episodes
+    info = lerobot_eval(
+        ctx, "eval_other_instruction", trained["checkpoint"], flags, n, min(n, ctx.sizes.eval_batch_size)
+    )
+    per_task = per_task_results(ctx, "eval_other_instruction", info, tasks)
+    for task, result in per_task.items():
+        result["described_as"] = env.described_as(task)
+    return {"per_task": per_task, "score": language_following_score(own["per_task"], per_task)}
+
+
+def language_following_score(right: dict[str, dict], other: dict[str, dict]) -> float:
+    """Mean over tasks of success with the right instruction minus success with another's, in points."""
+    rates = [
+        100 * (right[t]["successes"] / right[t]["episodes"] - other[t]["successes"] / other[t]["episodes"])
+        for t in other
+    ]
+    return sum(rates) / len(rates)
+
+
 def stage_report(ctx: Context) -> dict:
     from lerobot_juicer.pipeline.scalingup_report import write_report
 
@@ -239,6 +274,7 @@ SCALINGUP = Recipe(
         ("explore", stage_explore),
         ("train", stage_train),
         ("eval", stage_eval),
+        ("language", stage_language),
         ("report", stage_report),
     ],
     presets=PRESETS,
@@ -248,4 +284,5 @@ SCALINGUP = Recipe(
     env_flags=(),
     default_output_dir="outputs/scalingup/{task}",
     summary=_summary,
+    task_sizes=TASK_SIZES,
 )

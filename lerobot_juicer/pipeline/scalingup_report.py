@@ -16,6 +16,7 @@ from lerobot_juicer.pipeline.report import per_task_video_lines, rate, settings_
 def task_rows(state: dict) -> list[dict]:
     """One row per evaluated task: its collection and distilled success counts."""
     explore, evaluated = state["explore"]["per_task"], state["eval"]["per_task"]
+    other = state.get("language", {}).get("per_task", {})
     return [
         {
             "task": task,
@@ -23,6 +24,15 @@ def task_rows(state: dict) -> list[dict]:
             "attempts": explore.get(task, {}).get("attempts", 0),
             "successes": result["successes"],
             "episodes": result["episodes"],
+            **(
+                {
+                    "described_as": other[task]["described_as"],
+                    "other_successes": other[task]["successes"],
+                    "other_episodes": other[task]["episodes"],
+                }
+                if task in other
+                else {}
+            ),
         }
         for task, result in evaluated.items()
     ]
@@ -39,8 +49,16 @@ def _plot(rows: list[dict], path: Path) -> None:
     collect = [100 * r["collected"] / max(r["attempts"], 1) for r in rows]
     distil = [100 * r["successes"] / max(r["episodes"], 1) for r in rows]
     fig, ax = plt.subplots(figsize=(max(5, 0.8 * len(rows) + 2), 3.6), dpi=120)
-    ax.bar(x - 0.2, collect, 0.4, label="data-collection policy (explore)", color="#4C72B0")
-    ax.bar(x + 0.2, distil, 0.4, label="distilled juicer_dp (lerobot-eval)", color="#55A868")
+    series = [
+        ("data-collection policy (explore)", collect, "#4C72B0"),
+        ("distilled juicer_dp", distil, "#55A868"),
+    ]
+    if rows and "other_episodes" in rows[0]:
+        other = [100 * r["other_successes"] / max(r["other_episodes"], 1) for r in rows]
+        series.append(("distilled, told the next task's instruction", other, "#C44E52"))
+    width = 0.8 / len(series)
+    for i, (label, values, color) in enumerate(series):
+        ax.bar(x + (i - (len(series) - 1) / 2) * width, values, width, label=label, color=color)
     ax.set_xticks(x, [r["task"].replace("_", "\n", 1) for r in rows], fontsize=7)
     ax.set_ylim(0, 105)
     ax.set_ylabel("success (%)")
@@ -61,6 +79,8 @@ def write_report(out: Path, state: dict, cfg, sizes, instructions: dict[str, str
     rows = task_rows(state)
     _plot(rows, report_dir / "success.png")
     explore, train, evaluation = state["explore"], state["train"], state["eval"]
+    language = state.get("language", {})
+    shifted = "score" in language
     lines = [
         f"# ScalingUp distillation: {cfg.env.task} on {cfg.env.robot} ({cfg.preset} preset)",
         "",
@@ -72,22 +92,46 @@ def write_report(out: Path, state: dict, cfg, sizes, instructions: dict[str, str
         f"Evaluation: lerobot-eval, {evaluation['episodes']} episodes per task ({evaluation['stage_seconds']} s).",
         "",
         "| task | instruction | data-collection policy: success (kept / attempts) | distilled policy: success "
-        "(successes / episodes) |",
-        "|---|---|---|---|",
+        "(successes / episodes) |" + (" distilled, told the next task's instruction |" if shifted else ""),
+        "|---|---|---|---|" + ("---|" if shifted else ""),
     ]
     for r in rows:
         lines.append(
             f"| {r['task']} | {instructions.get(r['task'], '?')} | {rate(r['collected'], r['attempts'])} | "
             f"**{rate(r['successes'], r['episodes'])}** |"
+            + (
+                f" {rate(r['other_successes'], r['other_episodes'])} ({r['described_as']}) |"
+                if shifted
+                else ""
+            )
         )
-    total = {k: sum(r[k] for r in rows) for k in ("collected", "attempts", "successes", "episodes")}
+    keys = ("collected", "attempts", "successes", "episodes") + (
+        ("other_successes", "other_episodes") if shifted else ()
+    )
+    total = {k: sum(r[k] for r in rows) for k in keys}
     lines += [
         f"| **all** | | {rate(total['collected'], total['attempts'])} | "
-        f"**{rate(total['successes'], total['episodes'])}** |",
-        "",
-        "![success per task](success.png)",
+        f"**{rate(total['successes'], total['episodes'])}** |"
+        + (f" {rate(total['other_successes'], total['other_episodes'])} |" if shifted else ""),
         "",
     ]
+    if shifted:
+        lines += [
+            f"**Language following: {language['score']:+.1f} points** (mean over tasks of the success with the "
+            "task's own instruction minus the success when lerobot-eval describes it by the next task's, "
+            "`--env.instruction_shift=1`; the success check stays the task's own, so a policy that follows "
+            "its instruction scores high, one that ignores it about 0)."
+            + (
+                " The distilled policy succeeded in no episode with the right instruction, so this score says "
+                "nothing about language yet."
+                if total["successes"] == 0
+                else ""
+            ),
+            "",
+        ]
+    elif language.get("skipped"):
+        lines += [f"Language following: not measured ({language['skipped']}).", ""]
+    lines += ["![success per task](success.png)", ""]
     root = Path(out) / "datasets" / "explore"
     if (root / "meta" / "info.json").exists():
         save_contact_sheet(load_dataset("local/explore", root), report_dir / "explore.png")

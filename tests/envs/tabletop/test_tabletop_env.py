@@ -69,6 +69,30 @@ def test_create_envs_gives_one_vector_env_per_task_with_its_instruction(domain):
             vec.close()
 
 
+def test_instruction_shift_describes_each_task_by_the_next_ones_instruction():
+    tasks = domains()["catapult"]
+    cfg = JuicerTabletopEnvConfig(task="catapult", obs_type="state", instruction_shift=1)
+    envs = cfg.create_envs(n_envs=1)["catapult"]
+    try:
+        for index, vec in envs.items():
+            described_as = tasks[(index + 1) % len(tasks)]
+            assert vec.call("task_description") == (get_task_class(described_as).instruction,)
+            assert vec.call("task") == (tasks[index],)  # the success check stays the task's own
+    finally:
+        for vec in envs.values():
+            vec.close()
+
+
+def test_instruction_shift_is_refused_where_it_relabels_nothing_or_would_mislabel_data():
+    with pytest.raises(ValueError, match="describes each of the 3 tasks .* by its own instruction"):
+        JuicerTabletopEnvConfig(task="catapult", obs_type="state", instruction_shift=3)
+    with pytest.raises(ValueError, match="of the 1 tasks .*several tasks"):
+        JuicerTabletopEnvConfig(task="balance", obs_type="state", instruction_shift=1)
+    shifted = JuicerTabletopEnvConfig(task="catapult", obs_type="state", instruction_shift=2)
+    with pytest.raises(ValueError, match="for lerobot-eval only"):
+        shifted.generation_kwargs("catapult_closest")
+
+
 def test_domains_with_different_environment_states_are_refused_together_in_state_mode():
     with pytest.raises(ValueError, match=r"run tasks that share their objects \(one domain\)"):
         JuicerTabletopEnvConfig(task="balance,mailbox", obs_type="state")
