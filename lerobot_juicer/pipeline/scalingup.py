@@ -224,11 +224,15 @@ def stage_language(ctx: Context) -> dict:
     The score is the mean over tasks of the success with the right instruction minus this one's, in
     points. A policy without language has nothing to test."""
     trained, own = ctx.state["train"], ctx.state["eval"]
-    tasks = tabletop_env(ctx).task_names()
+    env = tabletop_env(ctx)
+    tasks = env.task_names()
     if not trained["language"] or len(tasks) < 2:
         return {"skipped": "the distilled policy is not language-conditioned"}
-    env = replace(tabletop_env(ctx), instruction_shift=1)
-    flags = [*env_flags("juicer_tabletop", env, ctx.sizes.video_size), "--env.instruction_shift=1"]
+    env = replace(env, instruction_shift=1)
+    flags = [
+        *env_flags("juicer_tabletop", env, ctx.sizes.video_size),
+        f"--env.instruction_shift={env.instruction_shift}",
+    ]
     n = ctx.sizes.eval_episodes
     info = lerobot_eval(
         ctx, "eval_other_instruction", trained["checkpoint"], flags, n, min(n, ctx.sizes.eval_batch_size)
