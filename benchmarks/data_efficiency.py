@@ -27,24 +27,38 @@ one of them waiting for a core another process holds stalls them all (README: Da
 from __future__ import annotations
 
 import argparse
-import ast
-import hashlib
 import inspect
 import json
 import logging
-import math
 import os
 import shlex
-import subprocess
 import sys
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+if not __package__:  # run as `python benchmarks/data_efficiency.py`: its folder's siblings by package
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.result_files import (
+    REPO,
+    GitError,
+    MixedResultsError,
+    code_digest,
+    commit_file,
+    first_difference,
+    git_provenance,
+    pct,
+    read_record,
+    settings_digest,
+    wilson_interval,
+    write_atomic,
+)
+from benchmarks.result_files import is_done as _is_done
+
 if TYPE_CHECKING:
     from lerobot_juicer.pipeline.loop import PipelineConfig
 
-REPO = Path(__file__).resolve().parents[1]
 RESULTS_DIR = REPO / "benchmarks" / "results" / "data_efficiency"
 # Sizes the hidden debug flags may shrink; a condition's zero (its method switched off) stays zero.
 SIZE_FLAGS = ("demos", "augment", "harvest_episodes", "train_steps", "retrain_steps")
@@ -54,7 +68,6 @@ NOT_SETTINGS = ("num_workers",)
 TASKS_OWN = ("episode_seconds",)
 # Settings added after cells were run: a file without one was run at this value.
 SETTING_DEFAULTS = {"screw": False, "harvest_attempts": None}
-Z_95 = 1.959963984540054  # standard normal quantile of 0.975
 
 
 @dataclass(frozen=True)
@@ -89,14 +102,6 @@ OBSERVATIONS = {
 }
 
 
-class MixedResultsError(ValueError):
-    """Result files that must not be pooled or overwritten: their settings differ."""
-
-
-class GitError(RuntimeError):
-    """`--commit` could not commit a finished cell's file (the file itself is written)."""
-
-
 # ---- cell settings and result files -------------------------------------------------------------
 
 
@@ -106,17 +111,6 @@ def task_version(task: str) -> str:
     from lerobot_juicer.envs.tasks import get_task_class
 
     return code_digest(inspect.getsource(sys.modules[get_task_class(task).__module__]))
-
-
-def code_digest(source: str) -> str:
-    """Digest of Python code as parsed: comments, docstrings and formatting do not change it."""
-    tree = ast.parse(source)
-    for node in ast.walk(tree):
-        body = getattr(node, "body", None)
-        first = body[0] if isinstance(body, list) and body else None
-        if isinstance(first, ast.Expr) and isinstance(getattr(first.value, "value", None), str):
-            node.body = body[1:]
-    return hashlib.sha256(ast.dump(tree).encode()).hexdigest()[:12]
 
 
 @dataclass
@@ -130,7 +124,7 @@ class Cell:
         return f"{task_label(self.settings, '_')}_{self.condition}_s{self.settings['seed']}"
 
     def digest(self) -> str:
-        return hashlib.sha256(json.dumps(self.settings, sort_keys=True).encode()).hexdigest()[:10]
+        return settings_digest(self.settings)
 
 
 def task_label(settings: dict, sep: str = " ") -> str:
@@ -185,15 +179,6 @@ def make_cell(
     return Cell(condition, cfg, json.loads(json.dumps(settings)))  # tuples as JSON lists, as read back
 
 
-def first_difference(stored: dict, current: dict) -> str | None:
-    """'field: stored value vs current value' for the first setting that differs, or None."""
-    for key in [*stored, *(k for k in current if k not in stored)]:
-        a, b = (d.get(key, SETTING_DEFAULTS.get(key, "absent")) for d in (stored, current))
-        if a != b:
-            return f"{key}: {a!r} vs {b!r}"
-    return None
-
-
 REQUIRED = {
     "settings": ("condition", "seed", "task", "task_version", "robot", "obs_type", "eval_episodes"),
     "result": ("successes", "episodes", "demos", "augmentations", "rollouts_kept"),
@@ -202,43 +187,12 @@ REQUIRED = {
 
 
 def read_result(path: Path) -> dict:
-    try:
-        record = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as e:
-        raise ValueError(f"{path} is not a data-efficiency result file ({e})") from e
-    missing = [
-        f"{part}.{key}"
-        for part, keys in REQUIRED.items()
-        for key in keys
-        if not isinstance(record, dict) or key not in (record.get(part) or {})
-    ]
-    if missing:
-        raise ValueError(f"{path} is not a data-efficiency result file (missing {', '.join(missing)})")
-    return record
+    return read_record(path, REQUIRED, "data-efficiency")
 
 
 def is_done(path: Path, settings: dict) -> bool:
     """True when `path` holds this cell's result; raises when it holds a cell run with other settings."""
-    if not path.exists():
-        return False
-    diff = first_difference(read_result(path)["settings"], settings)
-    if diff:
-        raise MixedResultsError(
-            f"{path.name} was run with other settings ({diff}, file vs this run); "
-            "move it away or use another --results_dir"
-        )
-    return True
-
-
-def write_atomic(path: Path, record: dict) -> None:
-    """The file appears whole or not at all: written beside it, flushed, then renamed over it."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w") as f:
-        f.write(json.dumps(record, indent=1) + "\n")
-        f.flush()
-        os.fsync(f.fileno())
-    tmp.replace(path)
+    return _is_done(path, settings, REQUIRED, "data-efficiency", SETTING_DEFAULTS)
 
 
 def cell_result(state: dict) -> dict:
@@ -255,34 +209,6 @@ def cell_result(state: dict) -> dict:
         "training_steps": state["train_1"]["steps"] + state["train_2"]["steps"],
         "training_frames": state["train_2"]["frames"],
     }
-
-
-def _git(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(["git", "-C", str(REPO), *args], capture_output=True, text=True)
-
-
-def git_provenance() -> dict:
-    """The commit of the run that finishes a cell (a resumed cell: of its last run), and whether tracked
-    files outside the results differed from it."""
-    head = _git("rev-parse", "HEAD")
-    if head.returncode != 0:
-        return {"git_commit": None, "git_dirty": None}
-    rel = RESULTS_DIR.relative_to(REPO).as_posix()
-    status = _git("status", "--porcelain", "--untracked-files=no", "--", ".", f":(exclude){rel}")
-    return {"git_commit": head.stdout.strip(), "git_dirty": bool(status.stdout.strip())}
-
-
-def commit_file(path: Path, message: str) -> None:
-    """Commit `path` alone (other staged changes stay staged); nothing to do when it is committed."""
-    path = Path(path).resolve()  # git runs in REPO, whatever the working directory
-    status = _git("status", "--porcelain", "--ignored", "--", str(path))
-    if status.returncode == 0 and not status.stdout.strip():
-        return
-    for args in (("add", "--", str(path)), ("commit", "-q", "-m", message, "--", str(path))):
-        proc = _git(*args)
-        if proc.returncode != 0:
-            why = (proc.stderr.strip() or proc.stdout.strip() or f"exit {proc.returncode}").splitlines()[0]
-            raise GitError(f"git {args[0]} {path.name} failed: {why}")
 
 
 def cell_command(cell: Cell, shrink: dict) -> str:
@@ -306,7 +232,7 @@ def cell_command(cell: Cell, shrink: dict) -> str:
 def run_cell(cell: Cell, results_dir: Path, output_dir: Path, shrink: dict, commit: bool) -> dict:
     from lerobot_juicer.pipeline.loop import run
 
-    provenance = git_provenance()
+    provenance = git_provenance(results_dir)
     state = run(replace(cell.pipeline, output_dir=output_dir / f"{cell.name}_{cell.digest()}"))
     record = {
         "label": CONDITIONS[cell.condition].label,
@@ -323,20 +249,6 @@ def run_cell(cell: Cell, results_dir: Path, output_dir: Path, shrink: dict, comm
 
 
 # ---- the table ----------------------------------------------------------------------------------
-
-
-def wilson_interval(successes: int, episodes: int, z: float = Z_95) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion (no continuity correction)."""
-    if episodes <= 0 or not 0 <= successes <= episodes:
-        raise ValueError(f"need 0 <= successes <= episodes and episodes > 0, got {successes}/{episodes}")
-    p, z2 = successes / episodes, z * z
-    denom = 1 + z2 / episodes
-    centre = (p + z2 / (2 * episodes)) / denom
-    half = z * math.sqrt(p * (1 - p) / episodes + z2 / (4 * episodes**2)) / denom
-    # At no success (every success) the bound is exactly 0 (1); rounding must not put it past the rate.
-    lo = 0.0 if successes == 0 else max(0.0, centre - half)
-    hi = 1.0 if successes == episodes else min(1.0, centre + half)
-    return lo, hi
 
 
 @dataclass
@@ -379,7 +291,9 @@ def group_rows(records: dict[str, dict]) -> dict[tuple[str, str, str], list[Row]
         (first_name, first), *rest = cells.items()
         seeds = [first["settings"]["seed"]]
         for name, record in rest:
-            diff = first_difference({**first["settings"], "seed": None}, {**record["settings"], "seed": None})
+            diff = first_difference(
+                {**first["settings"], "seed": None}, {**record["settings"], "seed": None}, SETTING_DEFAULTS
+            )
             if diff:
                 raise MixedResultsError(f"{first_name} and {name} differ in {diff}; they cannot be pooled")
             if record["settings"]["seed"] in seeds:
@@ -387,10 +301,6 @@ def group_rows(records: dict[str, dict]) -> dict[tuple[str, str, str], list[Row]
             seeds.append(record["settings"]["seed"])
         sections.setdefault(key[:3], []).append(Row(key[3], list(cells.values())))
     return sections
-
-
-def _pct(x: float) -> str:
-    return f"{100 * x:.0f} %"
 
 
 def _mean_text(values: list[float]) -> str:
@@ -437,8 +347,8 @@ def markdown_table(sections: dict[tuple[str, str, str], list[Row]], n_files: int
             seeds = ", ".join(str(rec["settings"]["seed"]) for rec in row.records)
             lines.append(
                 f"| {row.label} | {obs.format(size=row.settings['image_size'])} | {data} | {seeds} "
-                f"| {_pct(sum(rates) / len(rates))} | {_pct(min(rates))} | {_pct(max(rates))} "
-                f"| {k}/{n} | {_pct(lo)} – {_pct(hi)} |"
+                f"| {pct(sum(rates) / len(rates))} | {pct(min(rates))} | {pct(max(rates))} "
+                f"| {k}/{n} | {pct(lo)} – {pct(hi)} |"
             )
         lines.append("")
     return "\n".join(lines)

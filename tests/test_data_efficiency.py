@@ -188,7 +188,6 @@ def test_commit_commits_only_the_cell_file(tmp_path, monkeypatch):
     subprocess.run([*git, "init", "-q"], check=True)
     (tmp_path / "other.txt").write_text("staged, not for this commit")
     subprocess.run([*git, "add", "other.txt"], check=True)
-    monkeypatch.setattr(de, "REPO", tmp_path)
     path = tmp_path / "peg_in_hole_bc10_s0.json"
     path.write_text(json.dumps({"x": 1}))
     de.commit_file(path, "data_efficiency: peg_in_hole_bc10_s0: 1/2 successes")
