@@ -66,17 +66,23 @@ def test_a_local_text_encoder_is_recorded_by_its_content_never_its_path(tmp_path
     assert dist.first_difference(cells[0].settings, cells[1].settings).startswith("text_encoder:")
 
 
-def test_finished_cell_is_skipped_and_other_settings_are_refused_naming_the_field(tmp_path, capsys):
+def test_finished_cell_is_skipped_and_other_settings_are_refused_naming_the_field(
+    tmp_path, capsys, monkeypatch
+):
+    def must_not_run(*args):
+        raise AssertionError("no cell may run here")
+
+    monkeypatch.setattr(dist, "run_cell", must_not_run)  # a regression fails at once, not after a real run
     results, runs = tmp_path / "results", tmp_path / "runs"
-    write_atomic(results / "balance_so100_s0.json", _record("balance", 0, [(50, 51)], [(8, 50)]))
+    write_atomic(results / "balance_so100_e50_t3000_s0.json", _record("balance", 0, [(50, 51)], [(8, 50)]))
     dist.main(["--domains", "balance", "--results_dir", str(results), "--output_dir", str(runs)])
-    assert "balance_so100_s0: done earlier, skipped" in capsys.readouterr().out
+    assert "balance_so100_e50_t3000_s0: done earlier, skipped" in capsys.readouterr().out
     assert not runs.exists(), "a skipped cell starts no pipeline"
     with pytest.raises(SystemExit) as exit_info:
-        dist.main(["--domains", "balance", "--train_steps", "900", "--results_dir", str(results)])
+        dist.main(["--domains", "balance", "--eval_episodes", "20", "--results_dir", str(results)])
     assert str(exit_info.value.code) == (
-        "error: balance_so100_s0.json was run with other settings (train_steps: 3000 vs 900, file vs this "
-        "run); move it away or use another --results_dir"
+        "error: balance_so100_e50_t3000_s0.json was run with other settings (eval_episodes: 50 vs 20, file vs "
+        "this run); move it away or use another --results_dir"
     )
     assert not runs.exists()
 
@@ -115,8 +121,8 @@ def test_a_score_without_a_success_says_it_means_nothing(tmp_path):
 
 def test_report_refuses_to_pool_cells_with_other_settings(tmp_path):
     write_atomic(tmp_path / "a.json", _record("balance", 0, [(50, 51)], [(8, 50)]))
-    write_atomic(tmp_path / "b.json", _record("balance", 1, [(50, 51)], [(8, 50)], train_steps=900))
-    with pytest.raises(dist.MixedResultsError, match="differ in train_steps: 3000 vs 900"):
+    write_atomic(tmp_path / "b.json", _record("balance", 1, [(50, 51)], [(8, 50)], eval_episodes=20))
+    with pytest.raises(dist.MixedResultsError, match="differ in eval_episodes: 50 vs 20"):
         dist.write_report(tmp_path)
 
 
@@ -127,7 +133,7 @@ def test_a_tiny_cell_runs_the_recipe_and_its_file_holds_the_pipelines_counts(tmp
     argv = ["--domains", "transport", "--explore_episodes", "1", "--train_steps", "20"]
     argv += ["--eval_episodes", "2", "--episode_seconds", "5", "--results_dir", str(results)]
     dist.main([*argv, "--output_dir", str(runs)])
-    record = dist.read_result(results / "transport_so100_s0.json")
+    record = dist.read_result(results / "transport_so100_e1_t20_s0.json")
     [folder] = runs.iterdir()
     state = json.loads((folder / "pipeline_state.json").read_text())
     assert record["result"]["collection"]["per_task"] == state["explore"]["per_task"]
@@ -142,4 +148,4 @@ def test_a_tiny_cell_runs_the_recipe_and_its_file_holds_the_pipelines_counts(tmp
     assert record["provenance"]["command"].startswith("python benchmarks/distillation.py --domains transport")
     assert str(tmp_path) not in json.dumps(record)
     dist.main([*argv, "--output_dir", str(runs)])
-    assert "transport_so100_s0: done earlier, skipped" in capsys.readouterr().out
+    assert "transport_so100_e1_t20_s0: done earlier, skipped" in capsys.readouterr().out
