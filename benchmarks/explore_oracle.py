@@ -20,11 +20,15 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+if not __package__:  # run as `python benchmarks/explore_oracle.py`: its folder's siblings by package
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.result_files import write_atomic
 from lerobot_juicer.envs.robot_catalog import ROBOTS
 from lerobot_juicer.explore.oracle import tasks_with_plans
 
@@ -58,11 +62,7 @@ def run_cell(task: str, robot: str, seeds: list[int], retry: bool, results_dir: 
         )
     env.close()
     record = {"task": task, "robot": robot, "retry": retry, "episodes": episodes}
-    path = cell_path(results_dir, task, robot, retry)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(record, indent=1) + "\n")
-    os.replace(tmp, path)
+    write_atomic(cell_path(results_dir, task, robot, retry), record)
     return record
 
 
