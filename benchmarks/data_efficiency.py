@@ -29,8 +29,6 @@ from __future__ import annotations
 import argparse
 import inspect
 import json
-import logging
-import os
 import shlex
 import sys
 from dataclasses import asdict, dataclass, field, replace
@@ -44,15 +42,18 @@ from benchmarks.result_files import (
     REPO,
     GitError,
     MixedResultsError,
+    add_driver_arguments,
     code_digest,
     commit_file,
     first_difference,
     git_provenance,
     pct,
     read_record,
+    report_only,
     settings_digest,
     wilson_interval,
     write_atomic,
+    write_tables,
 )
 from benchmarks.result_files import is_done as _is_done
 
@@ -395,19 +396,8 @@ def plot_table(sections: dict[tuple[str, str, str], list[Row]], path: Path) -> N
     plt.close(fig)
 
 
-def load_results(results_dir: Path) -> dict[str, dict]:
-    return {p.name: read_result(p) for p in sorted(Path(results_dir).glob("*.json"))}
-
-
 def write_report(results_dir: Path) -> tuple[Path, Path]:
-    records = load_results(results_dir)
-    if not records:
-        raise ValueError(f"no result files (*.json) in {results_dir}")
-    sections = group_rows(records)
-    md, png = Path(results_dir) / "table.md", Path(results_dir) / "table.png"
-    md.write_text(markdown_table(sections, len(records)))
-    plot_table(sections, png)
-    return md, png
+    return write_tables(results_dir, read_result, group_rows, markdown_table, plot_table)
 
 
 # ---- command line -------------------------------------------------------------------------------
@@ -419,7 +409,6 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="conditions: " + "; ".join(f"{k} = {c.label}" for k, c in CONDITIONS.items()),
     )
-    parser.add_argument("--report", action="store_true", help="write table.md and table.png, run nothing")
     parser.add_argument("--task", default="peg_in_hole")
     parser.add_argument("--robot", default="so100")
     parser.add_argument(
@@ -428,10 +417,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS))
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--eval_episodes", type=int, default=50)
-    parser.add_argument("--results_dir", type=Path, default=RESULTS_DIR)
-    parser.add_argument("--output_dir", type=Path, default=Path("outputs/data_efficiency"))
-    parser.add_argument("--commit", action="store_true", help="git-commit each finished cell's file")
-    parser.add_argument("--threads", type=int, default=1, help="CPU threads per training/evaluation process")
+    add_driver_arguments(parser, RESULTS_DIR, Path("outputs/data_efficiency"))
     for key in SIZE_FLAGS:  # debugging only: shrink every cell (recorded in its settings and command)
         parser.add_argument(f"--{key}", type=int, help=argparse.SUPPRESS)
     return parser.parse_args(argv)
@@ -439,16 +425,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
-    if args.report:
-        try:
-            md, png = write_report(args.results_dir)
-        except ValueError as e:
-            sys.exit(f"error: {e}")
-        print(f"wrote {md} and {png}")
+    if report_only(args, write_report):
         return
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    logging.getLogger("lerobot").setLevel(logging.WARNING)
-    os.environ["OMP_NUM_THREADS"] = str(args.threads)  # read by the lerobot-train/-eval children's torch
     shrink = {k: getattr(args, k) for k in SIZE_FLAGS if getattr(args, k) is not None}
     try:  # every planned cell is checked before the first one runs
         cells = [

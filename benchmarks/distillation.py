@@ -25,8 +25,6 @@ import argparse
 import hashlib
 import inspect
 import json
-import logging
-import os
 import shlex
 import sys
 from dataclasses import asdict, dataclass
@@ -40,6 +38,7 @@ from benchmarks.result_files import (
     REPO,
     GitError,
     MixedResultsError,
+    add_driver_arguments,
     code_digest,
     commit_file,
     first_difference,
@@ -47,9 +46,11 @@ from benchmarks.result_files import (
     is_done,
     pct,
     read_record,
+    report_only,
     settings_digest,
     wilson_interval,
     write_atomic,
+    write_tables,
 )
 
 if TYPE_CHECKING:
@@ -374,14 +375,7 @@ def plot_table(rows: dict[tuple, list[tuple[str, dict]]], path: Path) -> None:
 
 
 def write_report(results_dir: Path) -> tuple[Path, Path]:
-    records = {p.name: read_result(p) for p in sorted(Path(results_dir).glob("*.json"))}
-    if not records:
-        raise ValueError(f"no result files (*.json) in {results_dir}")
-    rows = group_cells(records)
-    md, png = Path(results_dir) / "table.md", Path(results_dir) / "table.png"
-    md.write_text(markdown_table(rows, len(records)))
-    plot_table(rows, png)
-    return md, png
+    return write_tables(results_dir, read_result, group_cells, markdown_table, plot_table)
 
 
 # ---- command line -------------------------------------------------------------------------------
@@ -391,7 +385,6 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--report", action="store_true", help="write table.md and table.png, run nothing")
     parser.add_argument(
         "--domains",
         nargs="+",
@@ -409,25 +402,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--episode_seconds", type=float, help="evaluation episodes' length (default: the preset's)"
     )
     parser.add_argument("--text_encoder", help="juicer_dp's CLIP text encoder: a Hub id or a local folder")
-    parser.add_argument("--results_dir", type=Path, default=RESULTS_DIR)
-    parser.add_argument("--output_dir", type=Path, default=Path("outputs/distillation"))
-    parser.add_argument("--commit", action="store_true", help="git-commit each finished cell's file")
-    parser.add_argument("--threads", type=int, default=1, help="CPU threads per training/evaluation process")
+    add_driver_arguments(parser, RESULTS_DIR, Path("outputs/distillation"))
     return parser.parse_args(argv)
 
 
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
-    if args.report:
-        try:
-            md, png = write_report(args.results_dir)
-        except ValueError as e:
-            sys.exit(f"error: {e}")
-        print(f"wrote {md} and {png}")
+    if report_only(args, write_report):
         return
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    logging.getLogger("lerobot").setLevel(logging.WARNING)
-    os.environ["OMP_NUM_THREADS"] = str(args.threads)  # read by the lerobot-train/-eval children's torch
     sizes = (
         args.explore_episodes,
         args.train_steps,

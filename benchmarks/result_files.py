@@ -5,13 +5,16 @@ optionally committed alone. Also the Wilson interval their tables give."""
 
 from __future__ import annotations
 
+import argparse
 import ast
 import hashlib
 import json
+import logging
 import math
 import os
 import subprocess
-from collections.abc import Mapping
+import sys
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -146,3 +149,47 @@ def wilson_interval(successes: int, episodes: int, z: float = Z_95) -> tuple[flo
 
 def pct(x: float) -> str:
     return f"{100 * x:.0f} %"
+
+
+def write_tables(
+    results_dir: Path,
+    read: Callable[[Path], dict],
+    group: Callable[[dict[str, dict]], dict],
+    markdown: Callable[[dict, int], str],
+    plot: Callable[[dict, Path], None],
+) -> tuple[Path, Path]:
+    """`table.md` and `table.png` in `results_dir` from its result files alone: each read, all grouped
+    (which refuses mixed settings), then written."""
+    records = {p.name: read(p) for p in sorted(Path(results_dir).glob("*.json"))}
+    if not records:
+        raise ValueError(f"no result files (*.json) in {results_dir}")
+    grouped = group(records)
+    md, png = Path(results_dir) / "table.md", Path(results_dir) / "table.png"
+    md.write_text(markdown(grouped, len(records)))
+    plot(grouped, png)
+    return md, png
+
+
+def add_driver_arguments(parser: argparse.ArgumentParser, results_dir: Path, output_dir: Path) -> None:
+    """The flags every cell-by-cell driver takes: where results and runs go, committing, threads, --report."""
+    parser.add_argument("--report", action="store_true", help="write table.md and table.png, run nothing")
+    parser.add_argument("--results_dir", type=Path, default=results_dir)
+    parser.add_argument("--output_dir", type=Path, default=output_dir)
+    parser.add_argument("--commit", action="store_true", help="git-commit each finished cell's file")
+    parser.add_argument("--threads", type=int, default=1, help="CPU threads per training/evaluation process")
+
+
+def report_only(args: argparse.Namespace, write_report: Callable[[Path], tuple[Path, Path]]) -> bool:
+    """With --report: write the table and plot from the result files alone and return True (a bad file
+    exits with its one-line error). Otherwise set up a run of cells and return False."""
+    if args.report:
+        try:
+            md, png = write_report(args.results_dir)
+        except ValueError as e:
+            sys.exit(f"error: {e}")
+        print(f"wrote {md} and {png}")
+        return True
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    logging.getLogger("lerobot").setLevel(logging.WARNING)
+    os.environ["OMP_NUM_THREADS"] = str(args.threads)  # read by the lerobot-train/-eval children's torch
+    return False
