@@ -407,6 +407,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> None:
+    from lerobot_juicer.errors import UserError
+    from lerobot_juicer.pipeline.recipes import check_text_encoder
+
     args = parse_args(argv)
     if report_only(args, write_report):
         return
@@ -422,7 +425,10 @@ def main(argv: list[str] | None = None) -> None:
         todo = [
             c for c in cells if not is_done(args.results_dir / f"{c.name}.json", c.settings, REQUIRED, KIND)
         ]
-    except ValueError as e:
+        for cell in todo:  # a multi-task cell's text encoder must load: before any cell's minutes
+            if cell.settings["text_encoder"]:
+                check_text_encoder(cell.pipeline.sizes().text_encoder)
+    except (ValueError, UserError) as e:
         sys.exit(f"error: {e}")
     try:
         for cell in cells:

@@ -87,6 +87,19 @@ def test_finished_cell_is_skipped_and_other_settings_are_refused_naming_the_fiel
     assert not runs.exists()
 
 
+def test_a_text_encoder_that_cannot_load_stops_before_any_cell_runs(tmp_path, monkeypatch):
+    def must_not_run(*args):
+        raise AssertionError("no cell may run here")
+
+    monkeypatch.setattr(dist, "run_cell", must_not_run)
+    missing = tmp_path / "no_clip_here"
+    argv = ["--domains", "balance", ",".join(TASKS), "--text_encoder", str(missing)]
+    with pytest.raises(SystemExit) as exit_info:
+        dist.main([*argv, "--results_dir", str(tmp_path / "results")])
+    message = str(exit_info.value.code)
+    assert message.startswith("error: ") and "no_clip_here" in message and "\n" not in message
+
+
 def test_report_pools_seeds_per_domain_and_per_task_with_wilson_intervals(tmp_path):
     pair = ",".join(TASKS)
     write_atomic(tmp_path / "a.json", _record("balance", 0, [(50, 51)], [(8, 50)]))
