@@ -332,7 +332,7 @@ def plot_table(rows: dict[tuple, list[tuple[str, dict]]], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(1.6 + 1.4 * len(rows), 3.6), dpi=120)
+    fig, ax = plt.subplots(figsize=(max(5.0, 1.6 + 1.4 * len(rows)), 3.6), dpi=120)
     series = (
         ("collection", "kept", "attempts", "#8172B2"),
         ("distilled", "successes", "episodes", "#55A868"),
@@ -368,7 +368,7 @@ def plot_table(rows: dict[tuple, list[tuple[str, dict]]], path: Path) -> None:
     )
     ax.set_ylabel("success (%)")
     ax.set_ylim(0, 105)
-    ax.legend(fontsize=7, loc="upper right")
+    ax.legend(fontsize=7, loc="lower center", bbox_to_anchor=(0.5, 1.01), ncol=3, frameon=False)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
