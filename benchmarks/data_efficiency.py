@@ -27,7 +27,6 @@ one of them waiting for a core another process holds stalls them all (README: Da
 from __future__ import annotations
 
 import argparse
-import inspect
 import json
 import shlex
 import sys
@@ -41,12 +40,11 @@ if not __package__:  # run as `python benchmarks/data_efficiency.py`: its folder
 from benchmarks.result_files import (
     REPO,
     GitError,
-    MixedResultsError,
     add_driver_arguments,
-    code_digest,
+    check_poolable,
     commit_file,
-    first_difference,
     git_provenance,
+    module_digest,
     pct,
     read_record,
     report_only,
@@ -111,7 +109,7 @@ def task_version(task: str) -> str:
     terms); the helpers it shares with other tasks are not part of it."""
     from lerobot_juicer.envs.tasks import get_task_class
 
-    return code_digest(inspect.getsource(sys.modules[get_task_class(task).__module__]))
+    return module_digest(get_task_class(task))
 
 
 @dataclass
@@ -289,17 +287,7 @@ def group_rows(records: dict[str, dict]) -> dict[tuple[str, str, str], list[Row]
     sections: dict[tuple[str, str, str], list[Row]] = {}
     for key in sorted(by_row, key=lambda k: (k[:3], order.get(k[3], len(order)), k[3])):
         cells = by_row[key]
-        (first_name, first), *rest = cells.items()
-        seeds = [first["settings"]["seed"]]
-        for name, record in rest:
-            diff = first_difference(
-                {**first["settings"], "seed": None}, {**record["settings"], "seed": None}, SETTING_DEFAULTS
-            )
-            if diff:
-                raise MixedResultsError(f"{first_name} and {name} differ in {diff}; they cannot be pooled")
-            if record["settings"]["seed"] in seeds:
-                raise MixedResultsError(f"{name} repeats seed {record['settings']['seed']} of its condition")
-            seeds.append(record["settings"]["seed"])
+        check_poolable(list(cells.items()), "condition", SETTING_DEFAULTS)
         sections.setdefault(key[:3], []).append(Row(key[3], list(cells.values())))
     return sections
 

@@ -22,8 +22,8 @@ the field, one whose settings differ; a cell stopped midway resumes from its pip
 from __future__ import annotations
 
 import argparse
+import functools
 import hashlib
-import inspect
 import json
 import shlex
 import sys
@@ -37,13 +37,12 @@ if not __package__:  # run as `python benchmarks/distillation.py`: its folder's 
 from benchmarks.result_files import (
     REPO,
     GitError,
-    MixedResultsError,
     add_driver_arguments,
-    code_digest,
+    check_poolable,
     commit_file,
-    first_difference,
     git_provenance,
     is_done,
+    module_digest,
     pct,
     read_record,
     report_only,
@@ -79,10 +78,7 @@ REQUIRED = {
 # ---- cell settings and result files -------------------------------------------------------------
 
 
-def module_digest(obj) -> str:
-    return code_digest(inspect.getsource(sys.modules[obj.__module__]))
-
-
+@functools.cache  # the same folder for every cell of a run: its weights are read once
 def text_encoder_identity(name_or_path: str) -> str:
     """A Hub id as it is; a local folder by its name and a digest of its weights and config, so that a
     result file names no local path and two different local encoders never read as the same."""
@@ -242,15 +238,7 @@ def group_cells(records: dict[str, dict]) -> dict[tuple, list[tuple[str, dict]]]
     for name, record in sorted(records.items()):
         rows.setdefault(tuple(record["settings"][k] for k in ROW_KEY), []).append((name, record))
     for cells in rows.values():
-        (first_name, first), *rest = cells
-        seeds = [first["settings"]["seed"]]
-        for name, record in rest:
-            diff = first_difference({**first["settings"], "seed": None}, {**record["settings"], "seed": None})
-            if diff:
-                raise MixedResultsError(f"{first_name} and {name} differ in {diff}; they cannot be pooled")
-            if record["settings"]["seed"] in seeds:
-                raise MixedResultsError(f"{name} repeats seed {record['settings']['seed']} of its domain")
-            seeds.append(record["settings"]["seed"])
+        check_poolable(cells, "domain")
     return dict(sorted(rows.items()))
 
 
@@ -311,8 +299,8 @@ def markdown_table(rows: dict[tuple, list[tuple[str, dict]]], n_files: int) -> s
             per_task_lines += [f"**{domain} on {robot} ({sizes}), per task**", ""]
             per_task_lines += ["| task | collection | distilled | told the next task's instruction |"]
             per_task_lines += ["|---|---|---|---|"]
+            got = [r["result"] for _, r in cells]
             for task in s["tasks"]:
-                got = [r["result"] for _, r in cells]
                 c = [sum(g["collection"]["per_task"][task][x] for g in got) for x in ("kept", "attempts")]
                 d = [sum(g["distilled"]["per_task"][task][x] for g in got) for x in ("successes", "episodes")]
                 told = [g["language"]["per_task"][task] for g in got if "per_task" in g["language"]]
@@ -333,6 +321,7 @@ def plot_table(rows: dict[tuple, list[tuple[str, dict]]], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(max(5.0, 1.6 + 1.4 * len(rows)), 3.6), dpi=120)
+    paper = [PAPER.get(_domain_of(cells[0][1]["settings"]["tasks"])) for cells in rows.values()]
     series = (
         ("collection", "kept", "attempts", "#8172B2"),
         ("distilled", "successes", "episodes", "#55A868"),
@@ -350,13 +339,9 @@ def plot_table(rows: dict[tuple, list[tuple[str, dict]]], path: Path) -> None:
             errs[1].append(100 * (hi - got / total))
         ax.bar(xs, ys, width=0.36, color=colour, alpha=0.85, label=f"{part} (ours)")
         ax.errorbar(xs, ys, yerr=errs, fmt="none", ecolor="black", capsize=3)
-        paper = [
-            (i + (j - 0.5) * 0.38, PAPER.get(_domain_of(c[0][1]["settings"]["tasks"])))
-            for i, c in enumerate(rows.values())
-        ]
         ax.plot(
-            [x for x, p in paper if p],
-            [p[j] for _, p in paper if p],
+            [i + (j - 0.5) * 0.38 for i, p in enumerate(paper) if p],
+            [p[j] for p in paper if p],
             "_",
             color="black",
             markersize=16,

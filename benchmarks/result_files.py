@@ -40,6 +40,13 @@ def code_digest(source: str) -> str:
     return hashlib.sha256(ast.dump(tree).encode()).hexdigest()[:12]
 
 
+def module_digest(obj) -> str:
+    """`code_digest` of the module that defines `obj` (a class or function)."""
+    import inspect
+
+    return code_digest(inspect.getsource(sys.modules[obj.__module__]))
+
+
 def settings_digest(settings: dict) -> str:
     return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:10]
 
@@ -53,6 +60,22 @@ def first_difference(stored: dict, current: dict, defaults: Mapping | None = Non
         if a != b:
             return f"{key}: {a!r} vs {b!r}"
     return None
+
+
+def check_poolable(cells: list[tuple[str, dict]], row: str, defaults: Mapping | None = None) -> None:
+    """Refuses (name, record) cells of one table row that differ in a setting other than the seed, or
+    repeat a seed; `row` names what the row is (a condition, a domain) in the message."""
+    (first_name, first), *rest = cells
+    seeds = [first["settings"]["seed"]]
+    for name, record in rest:
+        diff = first_difference(
+            {**first["settings"], "seed": None}, {**record["settings"], "seed": None}, defaults
+        )
+        if diff:
+            raise MixedResultsError(f"{first_name} and {name} differ in {diff}; they cannot be pooled")
+        if record["settings"]["seed"] in seeds:
+            raise MixedResultsError(f"{name} repeats seed {record['settings']['seed']} of its {row}")
+        seeds.append(record["settings"]["seed"])
 
 
 def read_record(path: Path, required: Mapping[str, tuple[str, ...]], kind: str) -> dict:

@@ -7,6 +7,7 @@ import subprocess
 import pytest
 
 from benchmarks import data_efficiency as de
+from benchmarks import result_files as rf
 from lerobot_juicer.pipeline.loop import PipelineConfig
 
 TASK, ROBOT = "peg_in_hole", "so100"
@@ -30,7 +31,7 @@ def _record(condition: str, seed: int, successes: int, episodes: int = 50, **set
 
 
 def _write(results_dir, name: str, record: dict) -> None:
-    de.write_atomic(results_dir / f"{name}.json", record)
+    rf.write_atomic(results_dir / f"{name}.json", record)
 
 
 def test_wilson_interval_matches_newcombe_1998():
@@ -38,11 +39,11 @@ def test_wilson_interval_matches_newcombe_1998():
     expected = {(81, 263): (0.2553, 0.3662), (15, 148): (0.0624, 0.1605), (0, 20): (0.0, 0.1611)}
     expected[(1, 29)] = (0.0061, 0.1718)
     for (k, n), (lo, hi) in expected.items():
-        got = de.wilson_interval(k, n)
+        got = rf.wilson_interval(k, n)
         assert got == pytest.approx((lo, hi), abs=5e-5), (k, n)
-    assert de.wilson_interval(20, 20) == pytest.approx((1 - 0.1611, 1.0), abs=5e-5)
+    assert rf.wilson_interval(20, 20) == pytest.approx((1 - 0.1611, 1.0), abs=5e-5)
     with pytest.raises(ValueError, match="3/2"):
-        de.wilson_interval(3, 2)
+        rf.wilson_interval(3, 2)
 
 
 def test_cell_settings_switch_methods_by_size_and_shrink_keeps_them_off():
@@ -63,7 +64,7 @@ def test_visuomotor_cells_see_both_cameras_and_no_part_poses():
     assert state["obs_type"] == "state" and "--policy.cameras=[]" in state["policy_args"]
     assert pixels["obs_type"] == "pixels_agent_pos" and pixels["image_size"] == 64
     assert not [a for a in pixels["policy_args"] if a.startswith("--policy.cameras=")]
-    assert de.first_difference(state, pixels).startswith("condition:")
+    assert rf.first_difference(state, pixels).startswith("condition:")
 
 
 def test_screwed_cells_are_named_commanded_and_tabled_apart_and_older_files_read_as_unscrewed(tmp_path):
@@ -72,7 +73,7 @@ def test_screwed_cells_are_named_commanded_and_tabled_apart_and_older_files_read
     assert (screwed.name, plain.name) == ("one_leg_screwed_bc10_s0", "one_leg_bc10_s0")
     assert screwed.pipeline.env.screw and not plain.pipeline.env.screw
     assert "--screw" in de.cell_command(screwed, {}) and "--screw" not in de.cell_command(plain, {})
-    assert de.first_difference(plain.settings, screwed.settings) == "screw: False vs True"
+    assert rf.first_difference(plain.settings, screwed.settings) == "screw: False vs True"
     older = {k: v for k, v in _record("bc10", 0, 20)["settings"].items() if k != "screw"}
     assert de.is_done(_written(tmp_path, "peg_in_hole_bc10_s0", older), _record("bc10", 0, 20)["settings"])
     records = {
@@ -87,7 +88,7 @@ def test_the_collect_cell_retries_rollouts_and_older_files_read_as_one_rollout_p
     taci = de.make_cell("taci", TASK, ROBOT, 0, 50)
     assert collect.pipeline.sizes().harvest_attempts == 5 and taci.pipeline.sizes().harvest_attempts is None
     assert collect.settings["harvest_episodes"] == taci.settings["harvest_episodes"] == 10
-    assert de.first_difference(taci.settings, collect.settings) == "condition: 'taci' vs 'taci_collect'"
+    assert rf.first_difference(taci.settings, collect.settings) == "condition: 'taci' vs 'taci_collect'"
     # A file from before the field holds a plain TA&CI cell: one rollout per slot.
     older = {k: v for k, v in taci.settings.items() if k != "harvest_attempts"}
     assert de.is_done(_written(tmp_path, "peg_in_hole_taci_s0", older), taci.settings)
@@ -104,8 +105,8 @@ def _written(results_dir, name: str, settings: dict):
 def test_task_version_follows_code_not_comments():
     source = 'R = 0.008\n\n\nclass Leg:\n    """A leg."""\n\n    def f(self):\n        return R\n'
     reworded = source.replace('"""A leg."""', '"""A round leg."""').replace("R = 0.008", "R = 0.008  # m")
-    assert de.code_digest(reworded) == de.code_digest(source)
-    assert de.code_digest(source.replace("0.008", "0.009")) != de.code_digest(source)
+    assert rf.code_digest(reworded) == rf.code_digest(source)
+    assert rf.code_digest(source.replace("0.008", "0.009")) != rf.code_digest(source)
     assert de.task_version("peg_in_hole") != de.task_version("one_leg")
 
 
@@ -147,7 +148,7 @@ def test_report_pools_seeds_and_writes_table_and_plot(tmp_path):
     _write(tmp_path, "peg_in_hole_taci_pixels_s0", _record("taci_pixels", 0, 30))
     md, png = de.write_report(tmp_path)
     table = md.read_text()
-    lo, hi = de.wilson_interval(45, 100)
+    lo, hi = rf.wilson_interval(45, 100)
     assert (round(100 * lo), round(100 * hi)) == (36, 55)
     assert (
         "| DP-BC, 10 demos | joints + part poses | 10 + 0 + 0 | 0, 1 | 45 % | 40 % | 50 % | 45/100 "
@@ -164,7 +165,7 @@ def test_report_pools_seeds_and_writes_table_and_plot(tmp_path):
 
 def test_a_cell_without_a_success_or_without_a_failure_is_plotted(tmp_path):
     # Wilson's bounds at 0/n and n/n are exactly 0 and 1: the plot's error bars never dip below zero.
-    assert de.wilson_interval(0, 50)[0] == 0.0 and de.wilson_interval(50, 50)[1] == 1.0
+    assert rf.wilson_interval(0, 50)[0] == 0.0 and rf.wilson_interval(50, 50)[1] == 1.0
     _write(tmp_path, "peg_in_hole_bc10_s0", _record("bc10", 0, 0))
     _write(tmp_path, "peg_in_hole_taci_s0", _record("taci", 0, 50))
     md, png = de.write_report(tmp_path)
@@ -175,7 +176,7 @@ def test_a_cell_without_a_success_or_without_a_failure_is_plotted(tmp_path):
 def test_report_refuses_to_pool_cells_with_other_settings(tmp_path):
     _write(tmp_path, "peg_in_hole_bc10_s0", _record("bc10", 0, 20))
     _write(tmp_path, "peg_in_hole_bc10_s1", _record("bc10", 1, 25, train_steps=900))
-    with pytest.raises(de.MixedResultsError, match="differ in train_steps: 1500 vs 900"):
+    with pytest.raises(rf.MixedResultsError, match="differ in train_steps: 1500 vs 900"):
         de.write_report(tmp_path)
 
 
@@ -190,15 +191,15 @@ def test_commit_commits_only_the_cell_file(tmp_path, monkeypatch):
     subprocess.run([*git, "add", "other.txt"], check=True)
     path = tmp_path / "peg_in_hole_bc10_s0.json"
     path.write_text(json.dumps({"x": 1}))
-    de.commit_file(path, "data_efficiency: peg_in_hole_bc10_s0: 1/2 successes")
+    rf.commit_file(path, "data_efficiency: peg_in_hole_bc10_s0: 1/2 successes")
     log = subprocess.run([*git, "log", "--name-only", "--format=%s"], capture_output=True, text=True).stdout
     assert log.split() == ["data_efficiency:", "peg_in_hole_bc10_s0:", "1/2", "successes", path.name]
-    de.commit_file(path, "again")  # committed already: nothing to do
+    rf.commit_file(path, "again")  # committed already: nothing to do
     count = subprocess.run([*git, "rev-list", "--count", "HEAD"], capture_output=True, text=True).stdout
     assert count.strip() == "1"
     (tmp_path / ".gitignore").write_text("outputs/\n")
     ignored = tmp_path / "outputs" / "peg_in_hole_bc10_s1.json"
     ignored.parent.mkdir()
     ignored.write_text("{}")
-    with pytest.raises(de.GitError, match="git add peg_in_hole_bc10_s1.json failed: .*ignored"):
-        de.commit_file(ignored, "not committed")
+    with pytest.raises(rf.GitError, match="git add peg_in_hole_bc10_s1.json failed: .*ignored"):
+        rf.commit_file(ignored, "not committed")

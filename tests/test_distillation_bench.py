@@ -7,7 +7,7 @@ import json
 import pytest
 
 from benchmarks import distillation as dist
-from benchmarks.result_files import wilson_interval, write_atomic
+from benchmarks.result_files import MixedResultsError, first_difference, wilson_interval, write_atomic
 from lerobot_juicer.pipeline.scalingup import language_following_score
 
 TASKS = ["drawer_crayon_box_top", "drawer_horse_toy_bottom"]
@@ -63,7 +63,7 @@ def test_a_local_text_encoder_is_recorded_by_its_content_never_its_path(tmp_path
     assert identities[0] != identities[1], "two local encoders with other weights are two settings"
     assert all(str(tmp_path) not in json.dumps(c.settings) + dist.cell_command(c) for c in cells)
     assert dist.cell_command(cells[0]).endswith("--text_encoder '<that folder>'")
-    assert dist.first_difference(cells[0].settings, cells[1].settings).startswith("text_encoder:")
+    assert first_difference(cells[0].settings, cells[1].settings).startswith("text_encoder:")
 
 
 def test_finished_cell_is_skipped_and_other_settings_are_refused_naming_the_field(
@@ -135,7 +135,7 @@ def test_a_score_without_a_success_says_it_means_nothing(tmp_path):
 def test_report_refuses_to_pool_cells_with_other_settings(tmp_path):
     write_atomic(tmp_path / "a.json", _record("balance", 0, [(50, 51)], [(8, 50)]))
     write_atomic(tmp_path / "b.json", _record("balance", 1, [(50, 51)], [(8, 50)], eval_episodes=20))
-    with pytest.raises(dist.MixedResultsError, match="differ in eval_episodes: 50 vs 20"):
+    with pytest.raises(MixedResultsError, match="differ in eval_episodes: 50 vs 20"):
         dist.write_report(tmp_path)
 
 
