@@ -11,7 +11,9 @@ check. `--tasks` takes task names or domains.
 
 Every finished cell is written at once to `<results_dir>/<task>__<robot>[__no_retry].json`: one record per
 episode (seed, success, simulated seconds, retries, CPU seconds of this process, failure reason), so a
-sweep that is stopped keeps its cells and `--table` rebuilds the table from the files. The table is a grid
+sweep that is stopped keeps its cells and `--table` rebuilds the table from the files. Each file also
+says what made it: a digest of the task's code and of the oracle's plans and skills, the git commit (and
+whether tracked files differed from it) and the command that reruns the cell. The table is a grid
 task × robot of successes/episodes and the mean simulated seconds per episode; the failure reasons follow.
 """
 
@@ -28,7 +30,7 @@ from pathlib import Path
 if not __package__:  # run as `python benchmarks/explore_oracle.py`: its folder's siblings by package
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.result_files import write_atomic
+from benchmarks.result_files import git_provenance, module_digest, write_atomic
 from lerobot_juicer.envs.robot_catalog import ROBOTS
 from lerobot_juicer.explore.oracle import tasks_with_plans
 
@@ -62,8 +64,29 @@ def run_cell(task: str, robot: str, seeds: list[int], retry: bool, results_dir: 
         )
     env.close()
     record = {"task": task, "robot": robot, "retry": retry, "episodes": episodes}
+    record.update(versions(task), **git_provenance(results_dir))
+    record["command"] = rerun_command(task, robot, seeds, retry)
     write_atomic(cell_path(results_dir, task, robot, retry), record)
     return record
+
+
+def versions(task: str) -> dict:
+    """Digests of the code an oracle cell ran: the task's module, the plans', the skills' and executor's."""
+    from lerobot_juicer.envs.tasks import get_task_class
+    from lerobot_juicer.explore import executor, oracle, skills
+
+    return {
+        "task_version": module_digest(get_task_class(task)),
+        "planner_version": module_digest(oracle.tasks_with_plans),
+        "skills_version": module_digest(skills.steps_for),
+        "executor_version": module_digest(executor.explore_episode),
+    }
+
+
+def rerun_command(task: str, robot: str, seeds: list[int], retry: bool) -> str:
+    first = f" --first_seed {seeds[0]}" if seeds and seeds[0] else ""
+    flags = "" if retry else " --no-retry"
+    return f"python benchmarks/explore_oracle.py --tasks {task} --robots {robot} --seeds {len(seeds)}{first}{flags}"
 
 
 def load_records(results_dir: Path, retry: bool) -> list[dict]:
@@ -127,7 +150,7 @@ def expand_tasks(names: list[str] | None) -> list[str]:
     return out
 
 
-def main() -> None:
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -139,7 +162,11 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--results_dir", type=Path, default=RESULTS_DIR)
     parser.add_argument("--table", action="store_true", help="print the table from the results; run nothing")
-    args = parser.parse_args()
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
     retry = not args.no_retry
     if not args.table:
         seeds = list(range(args.first_seed, args.first_seed + args.seeds))
