@@ -45,6 +45,7 @@ from benchmarks.result_files import (
     commit_file,
     git_provenance,
     module_digest,
+    package_digest,
     pct,
     read_record,
     report_only,
@@ -59,6 +60,9 @@ if TYPE_CHECKING:
     from lerobot_juicer.pipeline.loop import PipelineConfig
 
 RESULTS_DIR = REPO / "benchmarks" / "results" / "data_efficiency"
+# The scripted experts whose demonstrations every cell starts from; their digest is provenance, not a
+# setting (cells run before it was recorded stay poolable).
+EXPERTS = "lerobot_juicer.datagen.experts"
 # Sizes the hidden debug flags may shrink; a condition's zero (its method switched off) stays zero.
 SIZE_FLAGS = ("demos", "augment", "harvest_episodes", "train_steps", "retrain_steps")
 # Execution details that do not change what a cell measures, left out of its settings.
@@ -237,7 +241,11 @@ def run_cell(cell: Cell, results_dir: Path, output_dir: Path, shrink: dict, comm
         "label": CONDITIONS[cell.condition].label,
         "settings": cell.settings,
         "result": cell_result(state),
-        "provenance": {**provenance, "command": cell_command(cell, shrink)},
+        "provenance": {
+            **provenance,
+            "expert_version": package_digest(EXPERTS),
+            "command": cell_command(cell, shrink),
+        },
     }
     path = results_dir / f"{cell.name}.json"
     write_atomic(path, record)

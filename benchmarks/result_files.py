@@ -47,6 +47,22 @@ def module_digest(obj) -> str:
     return code_digest(inspect.getsource(sys.modules[obj.__module__]))
 
 
+def package_digest(package: str) -> str:
+    """`code_digest` of every module of `package` (a dotted name), by module name: the same code gives the
+    same digest in any checkout."""
+    import importlib
+    import pkgutil
+
+    root = importlib.import_module(package)
+    names = [package] + sorted(m.name for m in pkgutil.walk_packages(root.__path__, package + "."))
+    digests = {}
+    for name in names:
+        spec = importlib.util.find_spec(name)
+        if spec is not None and spec.origin and spec.origin.endswith(".py"):
+            digests[name] = code_digest(Path(spec.origin).read_text())
+    return settings_digest(digests)
+
+
 def settings_digest(settings: dict) -> str:
     return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:10]
 

@@ -110,6 +110,20 @@ def test_task_version_follows_code_not_comments():
     assert de.task_version("peg_in_hole") != de.task_version("one_leg")
 
 
+def test_package_digest_covers_every_module_by_name_and_follows_code_not_comments(tmp_path, monkeypatch):
+    pkg = tmp_path / "expertpkg"
+    (pkg / "inner").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "inner" / "__init__.py").write_text("")
+    (pkg / "inner" / "grasp.py").write_text("DEPTH = 0.01\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    before = rf.package_digest("expertpkg")
+    (pkg / "inner" / "grasp.py").write_text("DEPTH = 0.01  # m, behind the pads\n")
+    assert rf.package_digest("expertpkg") == before
+    (pkg / "inner" / "grasp.py").write_text("DEPTH = 0.02\n")
+    assert rf.package_digest("expertpkg") != before, "a submodule's code is part of the digest"
+
+
 def test_finished_cell_is_skipped_without_running(tmp_path, capsys):
     results, runs = tmp_path / "results", tmp_path / "runs"
     _write(results, "peg_in_hole_bc10_s0", _record("bc10", 0, 20))
