@@ -150,6 +150,18 @@ def expand_tasks(names: list[str] | None) -> list[str]:
     return out
 
 
+def _run_cells(cells: list[tuple[str, str]], seeds: list[int], retry: bool, results_dir: Path, workers: int):
+    """Each cell's record as it finishes, in order: in this process for one worker, else in a pool."""
+    if workers <= 1:
+        for task, robot in cells:
+            yield run_cell(task, robot, seeds, retry, results_dir)
+        return
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = [pool.submit(run_cell, t, r, seeds, retry, results_dir) for t, r in cells]
+        for future in futures:
+            yield future.result()
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -171,12 +183,9 @@ def main(argv: list[str] | None = None) -> None:
     if not args.table:
         seeds = list(range(args.first_seed, args.first_seed + args.seeds))
         cells = [(t, r) for t in expand_tasks(args.tasks) for r in args.robots]
-        with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
-            futures = [pool.submit(run_cell, t, r, seeds, retry, args.results_dir) for t, r in cells]
-            for future in futures:
-                record = future.result()
-                wins, n, sim = summary(record)
-                print(f"done {record['task']} {record['robot']}: {wins}/{n} ({sim:.0f} s)", flush=True)
+        for record in _run_cells(cells, seeds, retry, args.results_dir, args.workers):
+            wins, n, sim = summary(record)
+            print(f"done {record['task']} {record['robot']}: {wins}/{n} ({sim:.0f} s)", flush=True)
     records = load_records(args.results_dir, retry)
     robots = [r for r in ROBOTS if any(rec["robot"] == r for rec in records)]
     mode = "without retry" if args.no_retry else "with verify & retry"
