@@ -43,12 +43,12 @@ from benchmarks.result_files import (
     add_driver_arguments,
     check_poolable,
     commit_file,
-    git_provenance,
     module_digest,
     package_digest,
     pct,
     read_record,
     report_only,
+    run_provenance,
     settings_digest,
     wilson_interval,
     write_atomic,
@@ -235,7 +235,7 @@ def cell_command(cell: Cell, shrink: dict) -> str:
 def run_cell(cell: Cell, results_dir: Path, output_dir: Path, shrink: dict, commit: bool) -> dict:
     from lerobot_juicer.pipeline.loop import run
 
-    provenance = git_provenance(results_dir)
+    provenance = run_provenance(results_dir)
     state = run(replace(cell.pipeline, output_dir=output_dir / f"{cell.name}_{cell.digest()}"))
     record = {
         "label": CONDITIONS[cell.condition].label,

@@ -40,12 +40,12 @@ from benchmarks.result_files import (
     add_driver_arguments,
     check_poolable,
     commit_file,
-    git_provenance,
     is_done,
     module_digest,
     pct,
     read_record,
     report_only,
+    run_provenance,
     settings_digest,
     wilson_interval,
     write_atomic,
@@ -206,7 +206,7 @@ def run_cell(cell: Cell, results_dir: Path, output_dir: Path, commit: bool) -> d
 
     from lerobot_juicer.pipeline.loop import run
 
-    provenance = git_provenance(results_dir)
+    provenance = run_provenance(results_dir)
     out = output_dir / f"{cell.name}_{settings_digest(cell.settings)}"
     record = {
         "settings": cell.settings,

@@ -158,6 +158,13 @@ def git_provenance(results_dir: Path) -> dict:
     return {"git_commit": head.stdout.strip(), "git_dirty": bool(status.stdout.strip())}
 
 
+def run_provenance(results_dir: Path) -> dict:
+    """`git_provenance` and the CPU threads each LeRobot child ran with (`--threads`): training is not
+    bit-reproducible across thread counts."""
+    threads = os.environ.get("OMP_NUM_THREADS")
+    return {**git_provenance(results_dir), "threads": int(threads) if threads else None}
+
+
 def commit_file(path: Path, message: str) -> None:
     """Commit `path` alone, in the repository that holds it (other staged changes stay staged);
     nothing to do when it is committed."""

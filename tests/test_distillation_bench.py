@@ -144,7 +144,16 @@ def test_report_refuses_to_pool_cells_with_other_settings(tmp_path):
 def test_a_tiny_cell_runs_the_recipe_and_its_file_holds_the_pipelines_counts(tmp_path, capsys):
     results, runs = tmp_path / "results", tmp_path / "runs"
     argv = ["--domains", "transport", "--explore_episodes", "1", "--train_steps", "20"]
-    argv += ["--eval_episodes", "2", "--episode_seconds", "5", "--results_dir", str(results)]
+    argv += [
+        "--eval_episodes",
+        "2",
+        "--episode_seconds",
+        "5",
+        "--results_dir",
+        str(results),
+        "--threads",
+        "2",
+    ]
     dist.main([*argv, "--output_dir", str(runs)])
     record = dist.read_result(results / "transport_so100_e1_t20_s0.json")
     [folder] = runs.iterdir()
@@ -159,6 +168,7 @@ def test_a_tiny_cell_runs_the_recipe_and_its_file_holds_the_pipelines_counts(tmp
         "per_task": {"transport": {"successes": successes, "episodes": 2}},
     }
     assert record["provenance"]["command"].startswith("python benchmarks/distillation.py --domains transport")
+    assert record["provenance"]["threads"] == 2
     assert str(tmp_path) not in json.dumps(record)
     dist.main([*argv, "--output_dir", str(runs)])
     assert "transport_so100_e1_t20_s0: done earlier, skipped" in capsys.readouterr().out
