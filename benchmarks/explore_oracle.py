@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shlex
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -84,9 +85,19 @@ def versions(task: str) -> dict:
 
 
 def rerun_command(task: str, robot: str, seeds: list[int], retry: bool) -> str:
-    first = f" --first_seed {seeds[0]}" if seeds and seeds[0] else ""
-    flags = "" if retry else " --no-retry"
-    return f"python benchmarks/explore_oracle.py --tasks {task} --robots {robot} --seeds {len(seeds)}{first}{flags}"
+    words = [
+        "python",
+        "benchmarks/explore_oracle.py",
+        "--tasks",
+        task,
+        "--robots",
+        robot,
+        "--seeds",
+        str(len(seeds)),
+    ]
+    words += ["--first_seed", str(seeds[0])] if seeds and seeds[0] else []
+    words += [] if retry else ["--no-retry"]
+    return shlex.join(words)
 
 
 def load_records(results_dir: Path, retry: bool) -> list[dict]:

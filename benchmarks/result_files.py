@@ -51,6 +51,7 @@ def package_digest(package: str) -> str:
     """`code_digest` of every module of `package` (a dotted name), by module name: the same code gives the
     same digest in any checkout."""
     import importlib
+    import importlib.util
     import pkgutil
 
     root = importlib.import_module(package)
