@@ -101,9 +101,7 @@ def test_oracle_balances_the_bus_on_most_seeds(robot, balance_envs):
 # One task per domain (the README's oracle table has every task × robot), on the SO-100 but for the
 # mailbox, whose lid handle the 5-DoF arms do not yet grasp reliably. The catapult's throw lands where
 # the placement on the arm happened to put the block (ScalingUp's plan says no more), so there the
-# oracle must load the arm and fire the shot. The mailbox's package is placed leaning half out of the
-# box, where the closing lid knocks it out (the README's oracle table), so there the oracle must open
-# the lid and get the package in; the others must solve the task.
+# oracle must load the arm and fire the shot; the others must solve the task.
 SUBSET = (
     ("balance", "so100"),
     ("catapult_closest", "so100"),
@@ -124,12 +122,6 @@ def test_oracle_solves_one_task_per_domain(task, robot):
         loaded = episode.metadata["subtasks"][1]
         assert loaded["description"].startswith("move the yellow block onto") and loaded["success"], reason
         assert env.task_impl.fired_at > 0.0, reason
-    elif task == "mailbox":
-        first = {}
-        for subtask in episode.metadata["subtasks"]:
-            first.setdefault(subtask["description"], subtask["success"])
-        assert first["open the mailbox lid"], reason
-        assert first["with the mailbox lid opened, move the amazon package into the mailbox"], reason
     else:
         assert episode.success, reason
         assert episode.metadata["inferred_success"]

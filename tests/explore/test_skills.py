@@ -2,13 +2,19 @@
 
 import contextlib
 
+import mujoco
 import numpy as np
 import pytest
 import trimesh
 
 from lerobot_juicer.datagen.experts.primitives.geometry import body_mesh, upward_samples
 from lerobot_juicer.datagen.experts.primitives.grasp import open_gap
-from lerobot_juicer.datagen.experts.primitives.surface_placement import drop_pose
+from lerobot_juicer.datagen.experts.primitives.surface_placement import (
+    SurfacePlacementConfig,
+    drop_pose,
+    slide_free,
+)
+from lerobot_juicer.envs.env import JuicerEnv
 from lerobot_juicer.envs.robot_catalog import get_robot
 from lerobot_juicer.explore.checks import Holds
 from lerobot_juicer.explore.control import EpisodeOver
@@ -61,6 +67,46 @@ def test_drop_pose_puts_the_objects_box_bottom_centre_above_the_point():
     assert np.allclose((lo + hi)[:2] / 2, point[:2]) and lo[2] == pytest.approx(0.08)
     turn = goal[:3, :3] @ start[:3, :3].T  # a turn about the vertical only
     assert np.allclose(turn[:, 2], [0, 0, 1]) and np.arctan2(turn[1, 0], turn[0, 0]) == pytest.approx(1.1)
+
+
+def test_a_drop_pose_against_the_mailbox_wall_slides_inside_and_one_that_cannot_fit_is_refused():
+    """With the lid open, the package held upright over a floor point 2 cm from the side wall overlaps
+    the wall at a turn that fits the box, and clears it slid inward; turned across the box's depth it
+    fits nowhere; under the closed lid no slide clears it."""
+    env = JuicerEnv(task="mailbox", robot="panda", obs_type="state")
+    ctx = skill_context(env, seed=0)
+    lid = env.model.joint("part/mailbox/mailbox_lid_hinge")
+    env.data.qpos[lid.qposadr[0]] = lid.range[1]
+    mujoco.mj_forward(env.model, env.data)
+    ctx.checker.sync(env.data)
+    mailbox = env.data.body("part/mailbox")
+    frame = make_pose(mailbox.xpos.copy(), mailbox.xmat.reshape(3, 3).copy())
+    start, vertices = ctx.pose("amazon package"), np.asarray(ctx.mesh("amazon package").vertices)
+    floor = upward_samples(ctx.mesh("mailbox"), frame, 2000, np.random.default_rng(0), 0.95).points
+    floor = floor[floor[:, 2] < frame[2, 3] + 0.01]
+    near_wall = frame[:3, :3] @ [-0.1, 0.0, 0.0] + frame[:3, 3]
+    cfg, name = SurfacePlacementConfig(), ctx.group("amazon package")
+
+    def depth(yaw):  # the package's extent across the mailbox (its interior: 0.224 m wide, 0.124 m deep)
+        world = vertices @ drop_pose(start, vertices, near_wall, 0.03, yaw)[:3, :3].T
+        return np.ptp(world @ frame[:3, :3], axis=0)[1]
+
+    yaws = np.linspace(-np.pi, np.pi, 72, endpoint=False)
+    thinnest = yaws[np.argmin([depth(y) for y in yaws])]
+    along = drop_pose(start, vertices, near_wall, 0.03, thinnest)
+    assert not ctx.checker.part_is_free(name, along)
+    slid = slide_free(name, along, near_wall, ctx.checker, floor, cfg, ctx.scale)
+    assert slid is not None and ctx.checker.part_is_free(name, slid)
+    inward = frame[:3, :3].T @ (slid[:3, 3] - along[:3, 3])
+    assert 0.005 < inward[0] < cfg.max_nudge and abs(inward[2]) < 1e-9
+    across = drop_pose(start, vertices, near_wall, 0.03, thinnest + np.pi / 2)
+    assert depth(thinnest + np.pi / 2) > 0.124
+    assert slide_free(name, across, near_wall, ctx.checker, floor, cfg, ctx.scale) is None
+    env.data.qpos[lid.qposadr[0]] = lid.range[0]
+    mujoco.mj_forward(env.model, env.data)
+    ctx.checker.sync(env.data)
+    assert slide_free(name, along, near_wall, ctx.checker, floor, cfg, ctx.scale) is None
+    env.close()
 
 
 def test_link_meshes_leave_out_visual_geoms(balance_envs):

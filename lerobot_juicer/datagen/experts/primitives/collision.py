@@ -126,6 +126,12 @@ class CollisionChecker:
     def part_is_free(self, part: str, world_from_part: np.ndarray) -> bool:
         """Whether a free part posed at `world_from_part`, the scene as synced, stays clear of everything
         but the robot (which is about to move): a cheap test of a goal pose before any IK."""
+        return not len(self.part_penetrations(part, world_from_part))
+
+    def part_penetrations(self, part: str, world_from_part: np.ndarray) -> np.ndarray:
+        """The part's overlaps with everything but the robot, posed at `world_from_part` in the scene as
+        synced: one row per contact, the direction (world, unit) that moves the part out of it times the
+        depth (m). Empty when the part is free."""
         self.data.qpos[:] = self._scene_qpos
         adr = self.model.joint(PART_PREFIX + part).qposadr[0]
         self.data.qpos[adr : adr + 3] = world_from_part[:3, 3]
@@ -133,8 +139,11 @@ class CollisionChecker:
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_collision(self.model, self.data)
         n = self.data.ncon
-        for (g1, g2), dist in zip(self.data.contact.geom[:n], self.data.contact.dist[:n], strict=True):
-            a, b = self._group_of_geom[g1], self._group_of_geom[g2]
-            if part in (a, b) and dist < -self.penetration_tol and not {a, b} & {ROBOT, FINGERS}:
-                return False
-        return True
+        out = []
+        for i in range(n):
+            contact = self.data.contact[i]
+            a, b = self._group_of_geom[contact.geom[0]], self._group_of_geom[contact.geom[1]]
+            if part in (a, b) and contact.dist < -self.penetration_tol and not {a, b} & {ROBOT, FINGERS}:
+                normal = contact.frame[:3]  # from the first geom to the second
+                out.append((normal if b == part else -normal) * -contact.dist)
+        return np.asarray(out).reshape(-1, 3)

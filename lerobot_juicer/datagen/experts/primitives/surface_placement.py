@@ -7,7 +7,8 @@ straight above it, both free of collisions with the object rigidly attached to t
 ScalingUp: the held object's box (its bottom face's centre), not the hand, goes over the point; the
 points are tried from the lowest surface up, not in a random order (`lowest_first`); each point gets
 several random turns, the first where the object alone fits is kept (a narrow opening needs the
-right one); a 5-DoF arm draws its turn among those it can hold and leans the object outward where it
+right one), after sliding it off the walls it overlaps while the surface stays under it (`slide_free`);
+a 5-DoF arm draws its turn among those it can hold and leans the object outward where it
 reaches nothing else.
 """
 
@@ -21,6 +22,8 @@ from lerobot_juicer.datagen.experts.primitives.collision import CollisionChecker
 from lerobot_juicer.datagen.experts.primitives.motions import out_of_reach, project_reachable
 from lerobot_juicer.envs.ik import EndEffectorIK
 from lerobot_juicer.transforms import invert, make_pose, rotation_about
+
+MIN_SIDEWAYS = 0.5  # sin of the least lean from vertical of an overlap's way out that a slide may clear
 
 
 @dataclass(frozen=True)
@@ -37,6 +40,14 @@ class SurfacePlacementConfig:
     tilts: tuple[float, ...] = (0.0, np.deg2rad(25.0), np.deg2rad(50.0))
     band: float = 0.01  # points are tried lowest first, in a random order within bands this high
     yaw_tries: int = 8  # random turns tried per point for one the object fits in (a cheap test, no IK)
+    # A drop pose that overlaps a wall is slid out of its deepest overlap, sideways, up to `nudges` times
+    # and `max_nudge` in all, and kept while the surface still lies under it (an upward point of its
+    # height band within `support_gap`): a narrow container's floor is mostly too near a wall for the
+    # object's centre.
+    nudges: int = 4
+    max_nudge: float = 0.08
+    support_gap: float = 0.02
+    nudge_margin: float = 0.002  # clearance added to each slide
 
 
 @dataclass(frozen=True)
@@ -153,11 +164,25 @@ def _placements(
         lift = rng.uniform(*cfg.preplace) * scale
         if out_of_reach(ik.robot, points[i]):
             continue
-        goal = _free_goal(
-            held.name, world_from_object, vertices, points[i], height, yaws, tilt, approach, ik, checker, cfg
+        support = points[np.abs(points[:, 2] - points[i, 2]) < cfg.band * scale]
+        found = _free_goal(
+            held.name,
+            world_from_object,
+            vertices,
+            points[i],
+            height,
+            yaws,
+            tilt,
+            approach,
+            ik,
+            checker,
+            cfg,
+            support,
+            scale,
         )
-        if goal is None:
+        if found is None:
             continue
+        goal, point = found
         place = project_reachable(ik.robot, goal @ object_from_tcp, goal[:3, 3], cfg.planar_tol)
         if place is None:
             continue
@@ -169,17 +194,51 @@ def _placements(
         q_place = ik.reach(place, [q_pre])
         if q_place is None or not checker.is_valid(np.append(q_place, gripper_q), carrying):
             continue
-        out.append(SurfacePlacement(points[i].copy(), place, pre, q_place, q_pre))
+        out.append(SurfacePlacement(point, place, pre, q_place, q_pre))
         if len(out) >= limit:
             break
     return out
 
 
-def _free_goal(name, world_from_object, vertices, point, height, yaws, tilt, approach, ik, checker, cfg):
-    """The object's drop pose over `point` for the first of the turns where it touches nothing."""
+def _free_goal(
+    name, world_from_object, vertices, point, height, yaws, tilt, approach, ik, checker, cfg, support, scale
+):
+    """The object's drop pose over `point` for the first of the turns where it touches nothing once slid
+    off what it overlaps (`slide_free`), and the surface point under it then."""
     for yaw in yaws:
         turn = arm_plane_yaw(ik.robot, approach, point, float(yaw), cfg.planar_tol)
         goal = drop_pose(world_from_object, vertices, point, height, turn, tilt)
-        if checker.part_is_free(name, goal):
-            return goal
+        slid = slide_free(name, goal, point, checker, support, cfg, scale)
+        if slid is not None:
+            return slid, point + np.append(slid[:2, 3] - goal[:2, 3], 0.0)
+    return None
+
+
+def slide_free(
+    name: str,
+    goal: np.ndarray,
+    point: np.ndarray,
+    checker: CollisionChecker,
+    support: np.ndarray,
+    cfg: SurfacePlacementConfig,
+    scale: float,
+) -> np.ndarray | None:
+    """`goal` (the object over the surface `point`) moved sideways out of the overlaps of the object
+    posed there, its deepest first: the pose where it touches nothing, or None when the slide would take
+    the point under it away from the `support` points (its surface) or past `cfg.max_nudge`, or an
+    overlap is from above or below (no slide clears it)."""
+    slid = goal.copy()
+    for _ in range(cfg.nudges + 1):
+        pushes = checker.part_penetrations(name, slid)
+        if not len(pushes):
+            under = point[:2] + slid[:2, 3] - goal[:2, 3]
+            gap = np.min(np.linalg.norm(support[:, :2] - under, axis=1))
+            return slid if gap <= cfg.support_gap * scale else None
+        push = pushes[np.argmax(np.linalg.norm(pushes, axis=1))]
+        depth, sideways = float(np.linalg.norm(push)), float(np.linalg.norm(push[:2]))
+        if sideways < MIN_SIDEWAYS * depth:
+            return None
+        slid[:2, 3] += push[:2] / sideways * (depth**2 / sideways + cfg.nudge_margin * scale)
+        if np.linalg.norm(slid[:2, 3] - goal[:2, 3]) > cfg.max_nudge * scale:
+            return None
     return None
