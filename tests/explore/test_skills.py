@@ -95,10 +95,13 @@ def test_a_drop_pose_against_the_mailbox_wall_slides_inside_and_one_that_cannot_
     thinnest = yaws[np.argmin([depth(y) for y in yaws])]
     along = drop_pose(start, vertices, near_wall, 0.03, thinnest)
     assert not ctx.checker.part_is_free(name, along)
-    slid = slide_free(name, along, near_wall, ctx.checker, floor, cfg, ctx.scale)
-    assert slid is not None and ctx.checker.part_is_free(name, slid)
+    found = slide_free(name, along, near_wall, ctx.checker, floor, cfg, ctx.scale)
+    assert found is not None
+    slid, under = found
+    assert ctx.checker.part_is_free(name, slid)
     inward = frame[:3, :3].T @ (slid[:3, 3] - along[:3, 3])
     assert 0.005 < inward[0] < cfg.max_nudge and abs(inward[2]) < 1e-9
+    assert np.allclose(under - near_wall, slid[:3, 3] - along[:3, 3])
     across = drop_pose(start, vertices, near_wall, 0.03, thinnest + np.pi / 2)
     assert depth(thinnest + np.pi / 2) > 0.124
     assert slide_free(name, across, near_wall, ctx.checker, floor, cfg, ctx.scale) is None

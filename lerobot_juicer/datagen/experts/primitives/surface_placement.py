@@ -203,14 +203,13 @@ def _placements(
 def _free_goal(
     name, world_from_object, vertices, point, height, yaws, tilt, approach, ik, checker, cfg, support, scale
 ):
-    """The object's drop pose over `point` for the first of the turns where it touches nothing once slid
-    off what it overlaps (`slide_free`), and the surface point under it then."""
+    """`slide_free`'s pose and point for the first of the turns whose drop pose over `point` it clears."""
     for yaw in yaws:
         turn = arm_plane_yaw(ik.robot, approach, point, float(yaw), cfg.planar_tol)
         goal = drop_pose(world_from_object, vertices, point, height, turn, tilt)
-        slid = slide_free(name, goal, point, checker, support, cfg, scale)
-        if slid is not None:
-            return slid, point + np.append(slid[:2, 3] - goal[:2, 3], 0.0)
+        found = slide_free(name, goal, point, checker, support, cfg, scale)
+        if found is not None:
+            return found
     return None
 
 
@@ -222,18 +221,18 @@ def slide_free(
     support: np.ndarray,
     cfg: SurfacePlacementConfig,
     scale: float,
-) -> np.ndarray | None:
+) -> tuple[np.ndarray, np.ndarray] | None:
     """`goal` (the object over the surface `point`) moved sideways out of the overlaps of the object
-    posed there, its deepest first: the pose where it touches nothing, or None when the slide would take
-    the point under it away from the `support` points (its surface) or past `cfg.max_nudge`, or an
-    overlap is from above or below (no slide clears it)."""
+    posed there, its deepest first: the pose where it touches nothing and the surface point under it
+    then, or None when the slide would take that point away from the `support` points (its surface) or
+    past `cfg.max_nudge`, or an overlap is from above or below (no slide clears it)."""
     slid = goal.copy()
     for _ in range(cfg.nudges + 1):
         pushes = checker.part_penetrations(name, slid)
         if not len(pushes):
-            under = point[:2] + slid[:2, 3] - goal[:2, 3]
-            gap = np.min(np.linalg.norm(support[:, :2] - under, axis=1))
-            return slid if gap <= cfg.support_gap * scale else None
+            under = point + np.append(slid[:2, 3] - goal[:2, 3], 0.0)
+            gap = np.min(np.linalg.norm(support[:, :2] - under[:2], axis=1))
+            return (slid, under) if gap <= cfg.support_gap * scale else None
         push = pushes[np.argmax(np.linalg.norm(pushes, axis=1))]
         depth, sideways = float(np.linalg.norm(push)), float(np.linalg.norm(push[:2]))
         if sideways < MIN_SIDEWAYS * depth:
