@@ -4,6 +4,7 @@ data, measured one (domain, robot, seed) cell at a time.
 
     python benchmarks/distillation.py --domains balance transport --seeds 0
     python benchmarks/distillation.py --domains catapult --text_encoder openai/clip-vit-base-patch32
+    python benchmarks/distillation.py --domains balance --sampling canonical
     python benchmarks/distillation.py --report
 
 Each cell is a `juicer-pipeline --recipe=scalingup` run (explore → train → evaluate per task → language
@@ -13,7 +14,8 @@ the share of juicer-explore's attempts it kept; the distilled policy's is lerobo
 the success with the task's own instruction minus that with the next task's, in points.
 
 A finished cell is written at once, atomically, to
-`<results_dir>/<domain>_<robot>_e<explore episodes>_t<training steps>_s<seed>.json`
+`<results_dir>/<domain>_<robot>_e<explore episodes>_t<training steps>[_<sampling>]_s<seed>.json` (the
+sampling style named where it is not the default)
 (`--commit` also commits it); a rerun skips cells whose file holds the same settings and refuses, naming
 the field, one whose settings differ; a cell stopped midway resumes from its pipeline folder under
 `--output_dir`. `--report` reads the files alone and writes `table.md` and `table.png` next to them.
@@ -51,6 +53,7 @@ from benchmarks.result_files import (
     write_atomic,
     write_tables,
 )
+from lerobot_juicer.explore.sampling import DEFAULT_SAMPLING, SAMPLING
 
 if TYPE_CHECKING:
     from lerobot_juicer.pipeline.loop import PipelineConfig
@@ -103,6 +106,8 @@ class Cell:
     def name(self) -> str:
         s = self.settings
         sizes = f"e{s['explore_episodes']}_t{s['train_steps']}"
+        if s["sampling"] != DEFAULT_SAMPLING:
+            sizes += f"_{s['sampling']}"
         return f"{s['domain'].replace(',', '+')}_{s['robot']}_{sizes}_s{s['seed']}"
 
 
@@ -115,6 +120,7 @@ def make_cell(
     eval_episodes: int,
     episode_seconds: float | None = None,
     text_encoder: str | None = None,
+    sampling: str = DEFAULT_SAMPLING,
 ) -> Cell:
     """The pipeline config of one cell and its settings: everything its successes depend on."""
     from lerobot_juicer.envs.tasks import get_task_class
@@ -131,6 +137,7 @@ def make_cell(
         eval_episodes=eval_episodes,
         episode_seconds=episode_seconds,
         text_encoder=text_encoder,
+        sampling=sampling,
     )  # refuses an unknown domain, a task list spanning domains, or a bad size, with its message
     tasks = domain_tasks(domain)
     sizes = {k: v for k, v in asdict(cfg.sizes()).items() if k not in NOT_SETTINGS}
@@ -144,6 +151,7 @@ def make_cell(
         "seed": seed,
         "planner": "oracle",
         "planner_version": module_digest(oracle.tasks_with_plans),
+        "sampling": sampling,
         "preset": cfg.preset,
         **sizes,
     }
@@ -192,6 +200,8 @@ def cell_command(cell: Cell) -> str:
     words += ["--seeds", str(s["seed"])]
     words += ["--explore_episodes", str(s["explore_episodes"]), "--train_steps", str(s["train_steps"])]
     words += ["--eval_episodes", str(s["eval_episodes"])]
+    if s["sampling"] != DEFAULT_SAMPLING:
+        words += ["--sampling", s["sampling"]]
     if cell.pipeline.episode_seconds is not None:
         words += ["--episode_seconds", str(cell.pipeline.episode_seconds)]
     command = shlex.join(words)
@@ -228,11 +238,11 @@ def headline(record: dict) -> str:
 # ---- the table ----------------------------------------------------------------------------------
 
 
-ROW_KEY = ("robot", "domain", "explore_episodes", "train_steps")
+ROW_KEY = ("robot", "domain", "explore_episodes", "train_steps", "sampling")
 
 
 def group_cells(records: dict[str, dict]) -> dict[tuple, list[tuple[str, dict]]]:
-    """(robot, domain, explore episodes, training steps) → its cells; refuses cells of one row that
+    """(robot, domain, explore episodes, training steps, sampling) → its cells; refuses cells of one row that
     differ in another setting than the seed, or repeat a seed."""
     rows: dict[tuple, list[tuple[str, dict]]] = {}
     for name, record in sorted(records.items()):
@@ -279,9 +289,9 @@ def markdown_table(rows: dict[tuple, list[tuple[str, dict]]], n_files: int) -> s
         "attempts (oracle planner, verify & retry) it kept, distilled is lerobot-eval's per-task episodes; "
         "the paper's columns are ScalingUp's Table 2 (200 trials).",
         "",
-        "| robot | domain | tasks | seeds | explore episodes / training steps | data-collection policy "
-        "| distilled policy | language following | paper: collection / distilled |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| robot | domain | tasks | seeds | explore episodes / training steps | sampling "
+        "| data-collection policy | distilled policy | language following | paper: collection / distilled |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     per_task_lines: list[str] = []
     for (robot, domain, *_), cells in rows.items():
@@ -290,6 +300,7 @@ def markdown_table(rows: dict[tuple, list[tuple[str, dict]]], n_files: int) -> s
         paper = PAPER.get(_domain_of(s["tasks"]))
         lines.append(
             f"| {robot} | {domain} | {len(s['tasks'])} | {seeds} | {s['explore_episodes']} / {s['train_steps']} "
+            f"| {s['sampling']} "
             f"| {_rate(*_pooled(cells, 'collection', 'kept', 'attempts'))} "
             f"| {_rate(*_pooled(cells, 'distilled', 'successes', 'episodes'))} | {_language_text(cells)} "
             f"| {f'{paper[0]:.1f} / {paper[1]:.1f}' if paper else '–'} |"
@@ -349,7 +360,9 @@ def plot_table(rows: dict[tuple, list[tuple[str, dict]]], path: Path) -> None:
             label="ScalingUp Table 2" if j == 0 else None,
         )
     ax.set_xticks(
-        range(len(rows)), [f"{d.replace(',', ',\n')}\n({r}, {e} / {t})" for r, d, e, t in rows], fontsize=7
+        range(len(rows)),
+        [f"{d.replace(',', ',\n')}\n({r}, {e} / {t}, {m})" for r, d, e, t, m in rows],
+        fontsize=7,
     )
     ax.set_ylabel("success (%)")
     ax.set_ylim(0, 105)
@@ -387,6 +400,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--episode_seconds", type=float, help="evaluation episodes' length (default: the preset's)"
     )
     parser.add_argument("--text_encoder", help="juicer_dp's CLIP text encoder: a Hub id or a local folder")
+    parser.add_argument(
+        "--sampling",
+        default=DEFAULT_SAMPLING,
+        choices=sorted(SAMPLING),
+        help="how juicer-explore's skills choose among feasible grasps and placements",
+    )
     add_driver_arguments(parser, RESULTS_DIR, Path("outputs/distillation"))
     return parser.parse_args(argv)
 
@@ -404,6 +423,7 @@ def main(argv: list[str] | None = None) -> None:
         args.eval_episodes,
         args.episode_seconds,
         args.text_encoder,
+        args.sampling,
     )
     try:  # every planned cell is checked before the first one runs
         cells = [make_cell(d, args.robot, seed, *sizes) for d in args.domains for seed in args.seeds]

@@ -49,6 +49,17 @@ def test_cell_settings_expand_the_domain_and_keep_the_text_encoder_only_where_it
         dist.make_cell("drawer", "so100", 0, 50, 3000, 50, episode_seconds=30.0).settings["episode_seconds"]
         == 30
     )
+    # The sampling style is a setting, named in the file and the rerun command where not the default.
+    assert single["sampling"] == "diverse" and dist.make_cell("balance", "so100", 0, 50, 3000, 50).name == (
+        "balance_so100_e50_t3000_s0"
+    )
+    canonical = dist.make_cell("balance", "so100", 1, 50, 3000, 50, sampling="canonical")
+    assert (
+        canonical.settings["sampling"] == "canonical"
+        and canonical.name == "balance_so100_e50_t3000_canonical_s1"
+    )
+    assert "--sampling canonical" in dist.cell_command(canonical)
+    assert canonical.pipeline.sampling == "canonical"
 
 
 def test_a_local_text_encoder_is_recorded_by_its_content_never_its_path(tmp_path):
@@ -113,7 +124,7 @@ def test_report_pools_seeds_per_domain_and_per_task_with_wilson_intervals(tmp_pa
     assert (
         f"| 20 % (20/100; {100 * lo:.0f} % – {100 * hi:.0f} %) |" in table
     )  # balance's pooled distilled rate
-    assert "| so100 | balance | 1 | 0, 1 | 50 / 3000 | 96 % (99/103; " in table
+    assert "| so100 | balance | 1 | 0, 1 | 50 / 3000 | diverse | 96 % (99/103; " in table
     assert "| 45.0 / 79.0 |" in table, "ScalingUp's Table 2 beside ours"
     row = next(line for line in table.splitlines() if line.startswith(f"| so100 | {pair} |"))
     assert (

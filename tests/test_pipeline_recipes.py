@@ -76,6 +76,10 @@ def test_a_flag_of_the_other_recipe_is_refused_naming_this_ones(monkeypatch):
     assert "--demos does not apply to --recipe=scalingup; it takes --explore_episodes" in message
     message = _one_line_exit(monkeypatch, "--llm.backend=openai", "--llm.model_id=m")
     assert "--llm.* does not apply to --recipe=juicer" in message
+    message = _one_line_exit(monkeypatch, "--sampling=canonical")
+    assert "--sampling does not apply to --recipe=juicer" in message
+    message = _one_line_exit(monkeypatch, "--recipe=scalingup", "--sampling=tidy")
+    assert "unknown --sampling='tidy'; choose one of: diverse (" in message and "canonical (" in message
 
 
 def test_resume_records_hold_the_recipes_flags_and_no_api_key():

@@ -35,6 +35,7 @@ from lerobot_juicer.explore.executor import MAX_RETRIES, ExploreProducer
 from lerobot_juicer.explore.llm import LLMConfig
 from lerobot_juicer.explore.parsing import split_state_phrase
 from lerobot_juicer.explore.planner import COUNTS, LLMPlanFactory, PlannerConfig
+from lerobot_juicer.explore.sampling import DEFAULT_SAMPLING, check_sampling, explore_config
 
 logger = logging.getLogger(__name__)
 
@@ -82,6 +83,9 @@ class ExploreCommandConfig(GenerationConfig):
     # Which episodes are written: manual (the task's hand-written check) or inferred (the root's
     # inferred check, as the paper describes).
     filter: str = "manual"
+    # How the skills choose among feasible grasps and placements: diverse (ScalingUp's random draws) or
+    # canonical (a demonstrator's habits, for small datasets); see `explore.sampling`.
+    sampling: str = DEFAULT_SAMPLING
     # LLM replies only from the cache (a missing one fails that episode); no server is contacted.
     offline: bool = False
     # The LLM reply cache; default `<dataset root>.llm_cache` beside the dataset.
@@ -92,6 +96,7 @@ class ExploreCommandConfig(GenerationConfig):
         super().__post_init__()
         if self.filter not in FILTERS:
             raise ValueError(f"unknown --filter={self.filter!r}; choose one of: {', '.join(FILTERS)}")
+        check_sampling(self.sampling)
 
     @property
     def planner_name(self) -> str:
@@ -320,11 +325,12 @@ def check_tasks(cfg: ExploreCommandConfig) -> list[str]:
 
 
 def make_producer(cfg: ExploreCommandConfig, tasks: list[str]) -> TaskExplorer:
+    skills = explore_config(cfg.sampling)
     if cfg.planner_name == "oracle":
-        explore = ExploreProducer(retry=cfg.retry)
+        explore = ExploreProducer(retry=cfg.retry, config=skills)
     else:
         factory = LLMPlanFactory(cfg.llm, str(cfg.cache_folder()), cfg.planner, cfg.offline)
-        explore = ExploreProducer(plan_factory=factory, retry=cfg.retry, planner="llm")
+        explore = ExploreProducer(plan_factory=factory, retry=cfg.retry, config=skills, planner="llm")
     kwargs = {t: cfg.env.generation_kwargs(t) for t in tasks}
     tally = Tally(str(WorkDir(cfg.dataset.local_root()).path / TALLY_FOLDER))
     return TaskExplorer(explore, tasks, cfg.dataset.num_episodes, kwargs, cfg.filter, tally)

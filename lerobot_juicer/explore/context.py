@@ -78,6 +78,12 @@ class ExploreConfig:
     # A hinge is turned with the hand turning along unless that covers less of the arc than this.
     turn_share: float = 0.8
     feasible_grasps: int = 4  # reachable grasps tried for a free-space path per attempt
+    # Grasps tried in the scripted experts' order (`canonical_order`: straight down, turned least from
+    # the hand, at the part's middle) instead of the sampler's random one.
+    canonical_grasps: bool = False
+    # m off the part's middle that cost as much as 1 rad of turn there: objects here are larger than the
+    # assembly parts, whose order takes 2 mm, so a turned grasp is dearer than one off the middle.
+    canonical_centre_scale: float = 0.05
     placement: SurfacePlacementConfig = SurfacePlacementConfig()
     feasible_placements: int = 3
     planner: PlannerConfig = PlannerConfig(max_iterations=3000, attempts=2)
@@ -137,6 +143,7 @@ class SkillContext:
         self.home = env.robot.to_sim(np.asarray(env.robot.home, float))
         self.line = CartesianConfig(fps=self.fps, linear_speed=config.linear_speed * self.scale)
         self.timing = TimingConfig(fps=self.fps, max_velocity=config.max_joint_velocity)
+        self._grasped_before: set[str] = set()
 
     # ------------------------------------------------------------ names and geometry
     def state(self) -> EnvState:
@@ -172,6 +179,17 @@ class SkillContext:
     def seeds(self) -> list[np.ndarray]:
         """IK seeds: the arm where it is, then at home."""
         return [self.q_now()[:-1], self.home[:-1]]
+
+    def candidate_rng(self, link: str) -> np.random.Generator:
+        """What `link`'s grasp candidates are drawn with. With `canonical_grasps`, the first grasp of each
+        link draws from one fixed seed, so its candidates are the same in the link's frame in every
+        episode and the preferred one is the same grasp wherever the link lies; retries (and diverse
+        sampling) draw fresh ones from the episode's grasp stream."""
+        first = link not in self._grasped_before
+        self._grasped_before.add(link)
+        if self.config.canonical_grasps and first:
+            return purpose_rng(0, EXPLORE_GRASP)
+        return self.rngs.grasp
 
     def grasp_config(self, articulated: bool, pinch: bool = False) -> GraspConfig:
         """This episode's grasp settings: widths the open hand straddles, a sampled pre-grasp distance;

@@ -28,7 +28,12 @@ import numpy as np
 
 from lerobot_juicer.datagen.experts.primitives.collision import CollisionQuery, HeldPart
 from lerobot_juicer.datagen.experts.primitives.geometry import RayCaster, upward_samples
-from lerobot_juicer.datagen.experts.primitives.grasp import feasible_grasps, grasp_candidates, tcp_rotation
+from lerobot_juicer.datagen.experts.primitives.grasp import (
+    canonical_order,
+    feasible_grasps,
+    grasp_candidates,
+    tcp_rotation,
+)
 from lerobot_juicer.datagen.experts.primitives.motions import (
     JointMotion,
     joint_motion_segment,
@@ -185,7 +190,13 @@ def grasp_link(ctx: SkillContext, link: str, lift: bool) -> None:
 
 
 def _grasp_candidates(ctx: SkillContext, link: str, joint, world_from_link: np.ndarray, cfg) -> list:
-    candidates = grasp_candidates(RayCaster(ctx.mesh(link)), ctx.group(link), ctx.robot, ctx.rngs.grasp, cfg)
+    rng = ctx.candidate_rng(link)
+    candidates = grasp_candidates(RayCaster(ctx.mesh(link)), ctx.group(link), ctx.robot, rng, cfg)
+    if ctx.config.canonical_grasps:
+        finger = ctx.robot.gripper.finger_length
+        candidates = canonical_order(
+            candidates, world_from_link, ctx.tcp()[:3, :3], finger, ctx.config.canonical_centre_scale
+        )
     if joint is not None and joint.kind == "revolute":
         # Pads squeezing along the hinge axis hold the part against turning by torsional friction only.
         axis = np.asarray(joint.axis) @ world_from_link[:3, :3]  # link frame

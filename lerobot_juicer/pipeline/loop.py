@@ -27,6 +27,7 @@ from typing import Any
 from lerobot_juicer.datagen.dataset.fingerprint import canonical, describe, differing_fields, flatten
 from lerobot_juicer.errors import UserError
 from lerobot_juicer.explore.llm.config import LLMConfig
+from lerobot_juicer.explore.sampling import DEFAULT_SAMPLING, check_sampling
 from lerobot_juicer.pipeline.recipes import DEFAULT_RECIPE, Recipe, env_of_world, get_recipe, load_presets
 from lerobot_juicer.processes import run_child
 
@@ -147,6 +148,9 @@ class PipelineConfig:
     episode_seconds: float | None = None
     # scalingup: who plans juicer-explore's episodes (`--llm.*` as juicer-explore's; default the oracle).
     llm: LLMConfig = field(default_factory=LLMConfig)
+    # scalingup: how juicer-explore's skills choose among feasible grasps and placements (diverse:
+    # ScalingUp's random draws; canonical: a demonstrator's habits), as its `--sampling`.
+    sampling: str = DEFAULT_SAMPLING
     # scalingup, multitask: juicer_dp's CLIP text encoder (a Hub id or a local folder); None keeps the
     # preset's.
     text_encoder: str | None = None
@@ -158,6 +162,7 @@ class PipelineConfig:
         if self.env.task is None:
             self.env.task = recipe.default_task
         recipe.check_task(self.env.task, self.env.robot)
+        check_sampling(self.sampling)
         for spec in fields(self):
             if spec.name in (*SHARED_FLAGS, *recipe.flags, "recipe", "output_dir", "restart"):
                 continue

@@ -94,6 +94,11 @@ def test_an_unknown_filter_lists_the_filters():
         ExploreCommandConfig(filter="llm")
 
 
+def test_an_unknown_sampling_lists_the_styles_with_what_each_does():
+    with pytest.raises(ValueError, match=r"unknown --sampling='tidy'; choose one of: diverse \(ScalingUp's"):
+        ExploreCommandConfig(sampling="tidy")
+
+
 def test_an_unreachable_server_ends_with_one_line_naming_the_flag(tmp_path):
     api_base = f"http://127.0.0.1:{_free_port()}/v1"
     run = _explore(

@@ -12,14 +12,17 @@ from lerobot_juicer.datagen.experts.primitives.grasp import open_gap
 from lerobot_juicer.datagen.experts.primitives.surface_placement import (
     SurfacePlacementConfig,
     drop_pose,
+    lowest_first,
     slide_free,
 )
 from lerobot_juicer.envs.env import JuicerEnv
 from lerobot_juicer.envs.robot_catalog import get_robot
 from lerobot_juicer.explore.checks import Holds
-from lerobot_juicer.explore.control import EpisodeOver
+from lerobot_juicer.explore.context import ExploreRngs, SkillContext, Tools
+from lerobot_juicer.explore.control import Controller, EpisodeOver
 from lerobot_juicer.explore.executor import Executor, ExecutorConfig
-from lerobot_juicer.explore.skills import SKILLS, Grasped, recover, steps_for
+from lerobot_juicer.explore.sampling import explore_config
+from lerobot_juicer.explore.skills import SKILLS, Grasped, grasp_link, recover, steps_for
 from lerobot_juicer.explore.tree import ACTION_KINDS, Action, TaskNode
 from lerobot_juicer.transforms import make_pose, rotation_about
 from tests.explore.scenes import BUTTON_TRAVEL, articulated_env, joint_history, scratch_data, skill_context
@@ -67,6 +70,18 @@ def test_drop_pose_puts_the_objects_box_bottom_centre_above_the_point():
     assert np.allclose((lo + hi)[:2] / 2, point[:2]) and lo[2] == pytest.approx(0.08)
     turn = goal[:3, :3] @ start[:3, :3].T  # a turn about the vertical only
     assert np.allclose(turn[:, 2], [0, 0, 1]) and np.arctan2(turn[1, 0], turn[0, 0]) == pytest.approx(1.1)
+
+
+def test_central_order_takes_each_height_band_from_its_middle_outward_and_draws_nothing():
+    rng = np.random.default_rng(0)
+    floor = [[0.30, 0.0, 0.05], [0.32, 0.0, 0.052], [0.36, 0.0, 0.05], [0.28, 0.01, 0.051]]
+    rim = [[0.30, 0.0, 0.12], [0.33, 0.05, 0.12]]
+    points = np.array(rim + floor)  # floor middle (0.315, 0.0025)
+    before = rng.bit_generator.state
+    assert lowest_first(points, 0.01, rng, central=True).tolist() == [3, 2, 5, 4, 0, 1]
+    assert rng.bit_generator.state == before  # the order is the scene's, not the episode's draws
+    shuffled = lowest_first(points, 0.01, rng)
+    assert sorted(shuffled[:4].tolist()) == [2, 3, 4, 5] and rng.bit_generator.state != before
 
 
 def test_a_drop_pose_against_the_mailbox_wall_slides_inside_and_one_that_cannot_fit_is_refused():
@@ -147,6 +162,26 @@ def test_pick_place_lifts_the_bus_then_lets_go_of_it_over_the_block(balance_envs
     drop = world[:, 2].min() - block[1][2]
     assert 0.015 * ctx.scale < drop < 0.155 * ctx.scale  # ScalingUp's 2-15 cm, scaled
     assert "school bus toy" not in ctx.state().grasped
+
+
+def _grasp_joints(env, layout: int, exploration: int, sampling: str) -> np.ndarray:
+    """The arm's joints once the bus is grasped, in the scene of seed `layout`, with the skills' random
+    streams of seed `exploration`."""
+    observation, _ = env.reset(seed=layout)
+    config = explore_config(sampling)
+    ctl = Controller(env, observation, env.task_impl.episode_seconds)
+    ctx = SkillContext(env, ctl, Tools.for_env(env, config), ExploreRngs.for_seed(exploration), config)
+    grasp_link(ctx, "school bus toy", lift=False)
+    assert ctx.candidate_rng("school bus toy") is ctx.rngs.grasp  # a retry draws fresh candidates
+    return np.degrees(ctx.q_now()[:-1])
+
+
+def test_canonical_sampling_grasps_one_scene_the_same_way_whatever_the_exploration_seed(balance_envs):
+    env = balance_envs["so100"]
+    canonical = [_grasp_joints(env, 3, seed, "canonical") for seed in (7, 8)]
+    np.testing.assert_allclose(canonical[0], canonical[1], atol=0.5)
+    diverse = [_grasp_joints(env, 3, seed, "diverse") for seed in (7, 8)]
+    assert np.abs(diverse[0] - diverse[1]).max() > 5.0  # ScalingUp's draws: another grasp each time
 
 
 def test_press_pushes_a_button_through_its_travel_and_lets_it_spring_back():

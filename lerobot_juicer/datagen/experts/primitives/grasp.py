@@ -268,15 +268,20 @@ def clear_of_support(
 
 
 def canonical_order(
-    candidates: list[Grasp], world_from_part: np.ndarray, reference: np.ndarray, finger_length: float
+    candidates: list[Grasp],
+    world_from_part: np.ndarray,
+    reference: np.ndarray,
+    finger_length: float,
+    centre_scale: float = 0.002,
 ) -> list[Grasp]:
     """Candidates sorted the way a person would choose: straight down, turned least from `reference`.
 
     A demonstrator grasps the same part the same way every time; sampled grasps differ in tilt, yaw and
     depth from one episode to the next, and a policy learning from ten demonstrations pays for every such
     mode. The cost is the rotation (rad) from the top-down pose nearest to `reference` (the hand's
-    current tcp rotation), plus the setback from the finger's middle, plus 1 per 2 mm that the contact
-    lies from the candidates' mean contact, so the hand also meets the part at the same place.
+    current tcp rotation), plus the setback from the finger's middle, plus 1 per `centre_scale` (m) that
+    the contact lies from the candidates' mean contact, so the hand also meets the part at the same place
+    (2 mm: a small part is taken at its middle before anything else).
     """
     if not candidates:
         return []
@@ -289,7 +294,7 @@ def canonical_order(
     def cost(grasp: Grasp) -> float:
         rot = (world_from_part @ grasp.part_from_tcp)[:3, :3]
         angle = rotation_angle(ref, rot)
-        off_centre = np.linalg.norm(grasp.contact - centre) / 0.002
+        off_centre = np.linalg.norm(grasp.contact - centre) / centre_scale
         return float(angle + abs(grasp.setback / finger_length - 0.25) + off_centre)
 
     return sorted(candidates, key=cost)

@@ -48,6 +48,10 @@ class SurfacePlacementConfig:
     max_nudge: float = 0.08
     support_gap: float = 0.02
     nudge_margin: float = 0.002  # clearance added to each slide
+    # Points nearest the middle of their height band first and the object's own turn tried first, so
+    # that one scene's placement is like the next one's (a demonstrator's habit); False: ScalingUp's
+    # random order and turns.
+    central: bool = False
 
 
 @dataclass(frozen=True)
@@ -78,11 +82,23 @@ def drop_pose(
     return make_pose(position, rot)
 
 
-def lowest_first(points: np.ndarray, band: float, rng: np.random.Generator) -> np.ndarray:
-    """Indices of the points from the lowest surface up, in a random order within each `band` of height:
-    in a container its floor comes before the tops of its walls, off which a dropped object tips."""
-    heights = np.floor((points[:, 2] - points[:, 2].min()) / band) if len(points) else np.zeros(0)
-    return np.lexsort((rng.permutation(len(points)), heights))
+def lowest_first(
+    points: np.ndarray, band: float, rng: np.random.Generator, central: bool = False
+) -> np.ndarray:
+    """Indices of the points from the lowest surface up, in a random order within each `band` of height
+    (`central`: nearest the band's horizontal middle first): in a container its floor comes before the
+    tops of its walls, off which a dropped object tips."""
+    if not len(points):
+        return np.zeros(0, dtype=int)
+    heights = np.floor((points[:, 2] - points[:, 2].min()) / band)
+    if not central:
+        return np.lexsort((rng.permutation(len(points)), heights))
+    within = np.empty(len(points))
+    for level in np.unique(heights):
+        members = heights == level
+        middle = points[members, :2].mean(axis=0)
+        within[members] = np.linalg.norm(points[members, :2] - middle, axis=1)
+    return np.lexsort((within, heights))
 
 
 def lean(point: np.ndarray, tilt: float) -> np.ndarray:
@@ -124,8 +140,8 @@ def feasible_surface_placements(
     scale: float,
     limit: int,
 ) -> list[SurfacePlacement]:
-    """The first `limit` of the points (in a random order, each with a random height, turn and
-    pre-place distance) whose place and pre-place poses the arm reaches without collisions. A 5-DoF
+    """The first `limit` of the points (in a random order, or `cfg.central`'s; each with a random
+    height, turn and pre-place distance) whose place and pre-place poses the arm reaches without collisions. A 5-DoF
     arm's turn is drawn among those it can hold (`arm_plane_yaw`); where it reaches no point with the
     object as it holds it, the points are tried again leaning it by each of `cfg.tilts` (`lean`)."""
     tilts = cfg.tilts if len(ik.robot.joints) < 6 else (0.0,)
@@ -158,9 +174,11 @@ def _placements(
     approach = (world_from_object @ object_from_tcp)[:3, 2]
     carrying = CollisionQuery(held)
     out = []
-    for i in lowest_first(points, cfg.band * scale, rng):
+    for i in lowest_first(points, cfg.band * scale, rng, cfg.central):
         height = rng.uniform(*cfg.height) * scale
         yaws = rng.uniform(-np.pi, np.pi, cfg.yaw_tries)
+        if cfg.central:
+            yaws[0] = 0.0  # the object as it is held
         lift = rng.uniform(*cfg.preplace) * scale
         if out_of_reach(ik.robot, points[i]):
             continue
