@@ -1,7 +1,7 @@
 """Oracle exploration: successes per task × robot over seeds, with verify & retry (or without).
 
     python benchmarks/explore_oracle.py --seeds 3 [--robots panda so100] [--tasks balance drawer]
-        [--no-retry] [--workers 1]
+        [--no-retry] [--sampling canonical] [--workers 1]
     python benchmarks/explore_oracle.py --table          # the table again, from the results only
 
 Each episode is `ExploreProducer` with the hand-written plan of its task (`explore/oracle.py`) on a
@@ -9,7 +9,8 @@ state-only env, seeds 0..N-1: what the executor and the skills achieve when plan
 paper's Table 3 separation of execution from planning errors). An episode succeeds by the task's own
 check. `--tasks` takes task names or domains.
 
-Every finished cell is written at once to `<results_dir>/<task>__<robot>[__no_retry].json`: one record per
+Every finished cell is written at once to `<results_dir>/<task>__<robot>[__no_retry][__<sampling>].json`
+(the sampling style named where it is not the default): one record per
 episode (seed, success, simulated seconds, retries, CPU seconds of this process, failure reason), so a
 sweep that is stopped keeps its cells and `--table` rebuilds the table from the files. Each file also
 says what made it: a digest of the task's code and of the oracle's plans and skills, the git commit (and
@@ -34,21 +35,28 @@ if not __package__:  # run as `python benchmarks/explore_oracle.py`: its folder'
 from benchmarks.result_files import git_provenance, module_digest, write_atomic
 from lerobot_juicer.envs.robot_catalog import ROBOTS
 from lerobot_juicer.explore.oracle import tasks_with_plans
+from lerobot_juicer.explore.sampling import DEFAULT_SAMPLING, SAMPLING
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results" / "explore_oracle"
 
 
-def cell_path(results_dir: Path, task: str, robot: str, retry: bool) -> Path:
-    return results_dir / f"{task}__{robot}{'' if retry else '__no_retry'}.json"
+def cell_path(
+    results_dir: Path, task: str, robot: str, retry: bool, sampling: str = DEFAULT_SAMPLING
+) -> Path:
+    style = "" if sampling == DEFAULT_SAMPLING else f"__{sampling}"
+    return results_dir / f"{task}__{robot}{'' if retry else '__no_retry'}{style}.json"
 
 
-def run_cell(task: str, robot: str, seeds: list[int], retry: bool, results_dir: Path) -> dict:
+def run_cell(
+    task: str, robot: str, seeds: list[int], retry: bool, results_dir: Path, sampling: str = DEFAULT_SAMPLING
+) -> dict:
     """Run the seeds of one cell and write its record (atomically)."""
     from lerobot_juicer.envs.env import JuicerEnv
     from lerobot_juicer.explore.executor import ExploreProducer
+    from lerobot_juicer.explore.sampling import explore_config
 
     env = JuicerEnv(task=task, robot=robot, obs_type="state")
-    producer = ExploreProducer(retry=retry)
+    producer = ExploreProducer(retry=retry, config=explore_config(sampling))
     episodes = []
     for seed in seeds:
         begin = time.process_time()
@@ -64,10 +72,10 @@ def run_cell(task: str, robot: str, seeds: list[int], retry: bool, results_dir: 
             }
         )
     env.close()
-    record = {"task": task, "robot": robot, "retry": retry, "episodes": episodes}
+    record = {"task": task, "robot": robot, "retry": retry, "sampling": sampling, "episodes": episodes}
     record.update(versions(task), **git_provenance(results_dir))
-    record["command"] = rerun_command(task, robot, seeds, retry)
-    write_atomic(cell_path(results_dir, task, robot, retry), record)
+    record["command"] = rerun_command(task, robot, seeds, retry, sampling)
+    write_atomic(cell_path(results_dir, task, robot, retry, sampling), record)
     return record
 
 
@@ -84,7 +92,9 @@ def versions(task: str) -> dict:
     }
 
 
-def rerun_command(task: str, robot: str, seeds: list[int], retry: bool) -> str:
+def rerun_command(
+    task: str, robot: str, seeds: list[int], retry: bool, sampling: str = DEFAULT_SAMPLING
+) -> str:
     words = [
         "python",
         "benchmarks/explore_oracle.py",
@@ -97,12 +107,14 @@ def rerun_command(task: str, robot: str, seeds: list[int], retry: bool) -> str:
     ]
     words += ["--first_seed", str(seeds[0])] if seeds and seeds[0] else []
     words += [] if retry else ["--no-retry"]
+    words += [] if sampling == DEFAULT_SAMPLING else ["--sampling", sampling]
     return shlex.join(words)
 
 
-def load_records(results_dir: Path, retry: bool) -> list[dict]:
+def load_records(results_dir: Path, retry: bool, sampling: str = DEFAULT_SAMPLING) -> list[dict]:
+    """The records of one mode (files from before sampling styles are the default's)."""
     records = [json.loads(p.read_text()) for p in sorted(Path(results_dir).glob("*.json"))]
-    return [r for r in records if r["retry"] == retry]
+    return [r for r in records if r["retry"] == retry and r.get("sampling", DEFAULT_SAMPLING) == sampling]
 
 
 def summary(record: dict) -> tuple[int, int, float]:
@@ -161,14 +173,21 @@ def expand_tasks(names: list[str] | None) -> list[str]:
     return out
 
 
-def _run_cells(cells: list[tuple[str, str]], seeds: list[int], retry: bool, results_dir: Path, workers: int):
+def _run_cells(
+    cells: list[tuple[str, str]],
+    seeds: list[int],
+    retry: bool,
+    results_dir: Path,
+    workers: int,
+    sampling: str,
+):
     """Each cell's record as it finishes, in order: in this process for one worker, else in a pool."""
     if workers <= 1:
         for task, robot in cells:
-            yield run_cell(task, robot, seeds, retry, results_dir)
+            yield run_cell(task, robot, seeds, retry, results_dir, sampling)
         return
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(run_cell, t, r, seeds, retry, results_dir) for t, r in cells]
+        futures = [pool.submit(run_cell, t, r, seeds, retry, results_dir, sampling) for t, r in cells]
         for future in futures:
             yield future.result()
 
@@ -182,6 +201,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--robots", nargs="+", default=list(ROBOTS))
     parser.add_argument("--tasks", nargs="+", default=None, help="tasks or domains; default: all planned")
     parser.add_argument("--no-retry", action="store_true", help="one pass through the tree (the baseline)")
+    parser.add_argument(
+        "--sampling",
+        default=DEFAULT_SAMPLING,
+        choices=sorted(SAMPLING),
+        help="how the skills choose among feasible grasps and placements",
+    )
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--results_dir", type=Path, default=RESULTS_DIR)
     parser.add_argument("--table", action="store_true", help="print the table from the results; run nothing")
@@ -194,12 +219,12 @@ def main(argv: list[str] | None = None) -> None:
     if not args.table:
         seeds = list(range(args.first_seed, args.first_seed + args.seeds))
         cells = [(t, r) for t in expand_tasks(args.tasks) for r in args.robots]
-        for record in _run_cells(cells, seeds, retry, args.results_dir, args.workers):
+        for record in _run_cells(cells, seeds, retry, args.results_dir, args.workers, args.sampling):
             wins, n, sim = summary(record)
             print(f"done {record['task']} {record['robot']}: {wins}/{n} ({sim:.0f} s)", flush=True)
-    records = load_records(args.results_dir, retry)
+    records = load_records(args.results_dir, retry, args.sampling)
     robots = [r for r in ROBOTS if any(rec["robot"] == r for rec in records)]
-    mode = "without retry" if args.no_retry else "with verify & retry"
+    mode = ("without retry" if args.no_retry else "with verify & retry") + f", {args.sampling} sampling"
     print(f"\noracle exploration {mode}: successes/episodes (mean simulated seconds per episode)\n")
     print(table(records, robots))
     print("\nfailures:\n" + (failures(records) or "none"))
