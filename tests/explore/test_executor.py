@@ -6,11 +6,13 @@ import mujoco
 import numpy as np
 import pytest
 
+from lerobot_juicer.envs.env import JuicerEnv
 from lerobot_juicer.explore.checks import Holds
 from lerobot_juicer.explore.context import ExploreConfig, ExploreRngs, SkillContext, Tools
 from lerobot_juicer.explore.control import Controller
 from lerobot_juicer.explore.executor import Executor, ExecutorConfig, ExploreProducer
 from lerobot_juicer.explore.oracle import plan_for
+from lerobot_juicer.explore.sampling import explore_config
 from lerobot_juicer.explore.tree import Action, TaskNode
 
 BUS = "part/school_bus_toy"
@@ -157,3 +159,18 @@ def test_explored_episodes_go_through_the_shared_runner(tmp_path):
     report = generate_for_env(gen, env_cfg, ExploreProducer(), generator="juicer-explore")
     assert report.episodes_written == 1 and report.successes == 1
     assert (tmp_path / "ds" / "meta" / "info.json").is_file()
+
+
+@pytest.mark.parametrize("sampling", ["diverse", "canonical"])
+def test_an_explored_episode_replayed_from_its_seed_and_actions_alone_solves_the_task(balance_envs, sampling):
+    """What a policy is trained on is what the scene followed: the recorded actions, stepped open-loop in a
+    fresh env reset with the episode's seed, solve the task again."""
+    env = balance_envs["so100"]
+    episode = ExploreProducer(config=explore_config(sampling))(env, 0)
+    assert episode.success
+    replay = JuicerEnv(task="balance", robot="so100", obs_type="state")
+    observation, _ = replay.reset(seed=episode.seed)
+    np.testing.assert_array_equal(observation["agent_pos"], episode.frames[0].observation["agent_pos"])
+    for frame in episode.frames:
+        _, _, terminated, _, info = replay.step(frame.action)
+    assert terminated and info["is_success"]
