@@ -141,9 +141,10 @@ def feasible_surface_placements(
     limit: int,
 ) -> list[SurfacePlacement]:
     """The first `limit` of the points (in a random order, or `cfg.central`'s; each with a random
-    height, turn and pre-place distance) whose place and pre-place poses the arm reaches without collisions. A 5-DoF
-    arm's turn is drawn among those it can hold (`arm_plane_yaw`); where it reaches no point with the
-    object as it holds it, the points are tried again leaning it by each of `cfg.tilts` (`lean`)."""
+    height, turn and pre-place distance) whose place and pre-place poses the arm reaches without
+    collisions. A 5-DoF arm's turn is drawn among those it can hold (`arm_plane_yaw`); where it reaches no
+    point with the object as it holds it, the points are tried again leaning it by each of `cfg.tilts`
+    (`lean`)."""
     tilts = cfg.tilts if len(ik.robot.joints) < 6 else (0.0,)
     out: list[SurfacePlacement] = []
     for tilt in tilts:
