@@ -40,6 +40,7 @@ from benchmarks.result_files import (
     REPO,
     GitError,
     add_driver_arguments,
+    add_sampling_argument,
     check_poolable,
     commit_file,
     is_done,
@@ -53,7 +54,7 @@ from benchmarks.result_files import (
     write_atomic,
     write_tables,
 )
-from lerobot_juicer.explore.sampling import DEFAULT_SAMPLING, SAMPLING
+from lerobot_juicer.explore.sampling import DEFAULT_SAMPLING
 
 if TYPE_CHECKING:
     from lerobot_juicer.pipeline.loop import PipelineConfig
@@ -400,12 +401,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--episode_seconds", type=float, help="evaluation episodes' length (default: the preset's)"
     )
     parser.add_argument("--text_encoder", help="juicer_dp's CLIP text encoder: a Hub id or a local folder")
-    parser.add_argument(
-        "--sampling",
-        default=DEFAULT_SAMPLING,
-        choices=sorted(SAMPLING),
-        help="how juicer-explore's skills choose among feasible grasps and placements",
-    )
+    add_sampling_argument(parser)
     add_driver_arguments(parser, RESULTS_DIR, Path("outputs/distillation"))
     return parser.parse_args(argv)
 

@@ -32,10 +32,10 @@ from pathlib import Path
 if not __package__:  # run as `python benchmarks/explore_oracle.py`: its folder's siblings by package
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.result_files import git_provenance, module_digest, write_atomic
+from benchmarks.result_files import add_sampling_argument, git_provenance, module_digest, write_atomic
 from lerobot_juicer.envs.robot_catalog import ROBOTS
 from lerobot_juicer.explore.oracle import tasks_with_plans
-from lerobot_juicer.explore.sampling import DEFAULT_SAMPLING, SAMPLING
+from lerobot_juicer.explore.sampling import DEFAULT_SAMPLING, explore_config
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results" / "explore_oracle"
 
@@ -53,7 +53,6 @@ def run_cell(
     """Run the seeds of one cell and write its record (atomically)."""
     from lerobot_juicer.envs.env import JuicerEnv
     from lerobot_juicer.explore.executor import ExploreProducer
-    from lerobot_juicer.explore.sampling import explore_config
 
     env = JuicerEnv(task=task, robot=robot, obs_type="state")
     producer = ExploreProducer(retry=retry, config=explore_config(sampling))
@@ -201,12 +200,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--robots", nargs="+", default=list(ROBOTS))
     parser.add_argument("--tasks", nargs="+", default=None, help="tasks or domains; default: all planned")
     parser.add_argument("--no-retry", action="store_true", help="one pass through the tree (the baseline)")
-    parser.add_argument(
-        "--sampling",
-        default=DEFAULT_SAMPLING,
-        choices=sorted(SAMPLING),
-        help="how the skills choose among feasible grasps and placements",
-    )
+    add_sampling_argument(parser)
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--results_dir", type=Path, default=RESULTS_DIR)
     parser.add_argument("--table", action="store_true", help="print the table from the results; run nothing")

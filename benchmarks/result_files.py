@@ -217,6 +217,18 @@ def write_tables(
     return md, png
 
 
+def add_sampling_argument(parser: argparse.ArgumentParser) -> None:
+    """`--sampling`: how juicer-explore's skills choose among feasible grasps and placements."""
+    from lerobot_juicer.explore.sampling import DEFAULT_SAMPLING, SAMPLING
+
+    parser.add_argument(
+        "--sampling",
+        default=DEFAULT_SAMPLING,
+        choices=sorted(SAMPLING),
+        help="how juicer-explore's skills choose among feasible grasps and placements",
+    )
+
+
 def add_driver_arguments(parser: argparse.ArgumentParser, results_dir: Path, output_dir: Path) -> None:
     """The flags every cell-by-cell driver takes: where results and runs go, committing, threads, --report."""
     parser.add_argument("--report", action="store_true", help="write table.md and table.png, run nothing")
