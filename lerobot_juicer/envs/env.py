@@ -213,7 +213,10 @@ class JuicerEnv(gym.Env):
         self._failure = None
 
     def step(self, action: np.ndarray):
-        ctrl = self._action_to_ctrl(np.asarray(action, dtype=np.float64))
+        # Actions are taken at float32, the action space's and the dataset's precision, so a recorded
+        # episode replayed from its seed and stored actions retraces the recording bit for bit.
+        action = np.asarray(action, dtype=np.float32).astype(np.float64)
+        ctrl = self._action_to_ctrl(action)
         self.data.ctrl[self._act] = ctrl
         self._simulate(self.options.n_substeps)
         if self._failure is None:

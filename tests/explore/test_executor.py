@@ -162,15 +162,19 @@ def test_explored_episodes_go_through_the_shared_runner(tmp_path):
 
 
 @pytest.mark.parametrize("sampling", ["diverse", "canonical"])
-def test_an_explored_episode_replayed_from_its_seed_and_actions_alone_solves_the_task(balance_envs, sampling):
-    """What a policy is trained on is what the scene followed: the recorded actions, stepped open-loop in a
-    fresh env reset with the episode's seed, solve the task again."""
+def test_an_explored_episode_replayed_from_its_seed_and_stored_actions_retraces_it_exactly(
+    balance_envs, sampling
+):
+    """What a policy is trained on is what the scene followed: the actions at the dataset's float32, stepped
+    open-loop in a fresh env reset with the episode's seed, give every recorded observation bit for bit and
+    solve the task again."""
     env = balance_envs["so100"]
     episode = ExploreProducer(config=explore_config(sampling))(env, 0)
     assert episode.success
     replay = JuicerEnv(task="balance", robot="so100", obs_type="state")
     observation, _ = replay.reset(seed=episode.seed)
-    np.testing.assert_array_equal(observation["agent_pos"], episode.frames[0].observation["agent_pos"])
-    for frame in episode.frames:
-        _, _, terminated, _, info = replay.step(frame.action)
+    for index, frame in enumerate(episode.frames):
+        for key, value in frame.observation.items():
+            np.testing.assert_array_equal(observation[key], value, err_msg=f"frame {index}, {key}")
+        observation, _, terminated, _, info = replay.step(np.asarray(frame.action, dtype=np.float32))
     assert terminated and info["is_success"]

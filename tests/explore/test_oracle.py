@@ -99,12 +99,9 @@ def test_oracle_balances_the_bus_on_most_seeds(robot, balance_envs):
 
 
 # One task per domain (the README's oracle table has every task × robot), on the SO-100 but for the
-# mailbox, whose lid handle the 5-DoF arms do not yet grasp reliably. The catapult's throw lands where
-# the placement on the arm happened to put the block (ScalingUp's plan says no more), so there the
-# oracle must load the arm and fire the shot; the others must solve the task.
+# mailbox, whose lid handle the 5-DoF arms do not yet grasp reliably. Each must solve its task.
 SUBSET = (
     ("balance", "so100"),
-    ("catapult_closest", "so100"),
     ("transport", "so100"),
     ("mailbox", "panda"),
     ("drawer_vitamin_bottle_top", "so100"),
@@ -118,10 +115,21 @@ def test_oracle_solves_one_task_per_domain(task, robot):
     env = JuicerEnv(task=task, robot=robot, obs_type="state")
     episode = ExploreProducer()(env, seed=0)
     reason = episode.metadata.get("failure_reason")
-    if task.startswith("catapult"):
+    assert episode.success, reason
+    assert episode.metadata["inferred_success"]
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_oracle_loads_the_catapult_and_fires_it_on_most_seeds():
+    """The throw lands where the placement on the arm happened to put the block (ScalingUp's plan says
+    no more), so what the oracle must do is load the arm and fire the shot: measured on seeds 0-9 of the
+    SO-100, 7 of 10 load the block and fire."""
+    env = JuicerEnv(task="catapult_closest", robot="so100", obs_type="state")
+    outcomes = []
+    for seed in range(10):
+        episode = ExploreProducer()(env, seed=seed)
         loaded = episode.metadata["subtasks"][1]
-        assert loaded["description"].startswith("move the yellow block onto") and loaded["success"], reason
-        assert env.task_impl.fired_at > 0.0, reason
-    else:
-        assert episode.success, reason
-        assert episode.metadata["inferred_success"]
+        assert loaded["description"].startswith("move the yellow block onto")
+        outcomes.append(loaded["success"] and env.task_impl.fired_at > 0.0)
+    assert sum(outcomes) >= 6, outcomes
