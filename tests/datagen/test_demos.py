@@ -7,6 +7,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_juicer.datagen.dataset.config import DatasetConfig
 from lerobot_juicer.datagen.dataset.env_sidecar import env_from_dataset
+from lerobot_juicer.datagen.dataset.replay import replay_dataset
 from lerobot_juicer.datagen.demos import DemosConfig, run
 from lerobot_juicer.datagen.experts.primitives.grasp import GRIPPER_OPEN
 from lerobot_juicer.envs.configs import JuicerAssemblyEnvConfig
@@ -56,3 +57,12 @@ def test_every_demonstration_ends_released_with_the_part_assembled_and_untouched
         assert env.info()["is_success"]
         # The hand has backed away (the retreat): the fixed jaw that held the part is well clear of it.
         assert _robot_clearance(env, assembly.child) > 0.005
+
+
+def test_demonstrations_replay_from_their_stored_states_and_actions_bit_for_bit(peg_demos):
+    """What a policy is trained on is the motion the scene followed: each episode's stored float32 actions,
+    stepped from its first stored state, give every later stored float64 state exactly."""
+    replays = replay_dataset(peg_demos, "local/peg_demos")
+    assert len(replays) == 2
+    for replay in replays:
+        assert replay.exact and replay.largest_gap_m == 0.0 and replay.solved, replay

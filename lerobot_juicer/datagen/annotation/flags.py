@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from lerobot_juicer.datagen.dataset.columns import read_columns
+
 logger = logging.getLogger(__name__)
 
 BOTTLENECK = "bottleneck"
@@ -28,8 +30,8 @@ def load_dataset(repo_id: str, root: Path):
 
 def _frame_table(dataset):
     """(episode_index, frame_index) of every frame, in dataset order, without decoding videos."""
-    table = dataset.hf_dataset.select_columns(["episode_index", "frame_index"]).with_format("numpy")[:]
-    return np.asarray(table["episode_index"]), np.asarray(table["frame_index"])
+    table = read_columns(dataset, ["episode_index", "frame_index"])
+    return table["episode_index"], table["frame_index"]
 
 
 def read_bottlenecks(dataset) -> dict[int, list[int]]:
@@ -37,7 +39,7 @@ def read_bottlenecks(dataset) -> dict[int, list[int]]:
     if BOTTLENECK not in dataset.features:
         return {}
     episodes, frames = _frame_table(dataset)
-    flags = np.asarray(dataset.hf_dataset.select_columns([BOTTLENECK]).with_format("numpy")[:][BOTTLENECK])
+    flags = read_columns(dataset, [BOTTLENECK])[BOTTLENECK]
     flags = flags.reshape(len(episodes), -1)[:, 0]
     out: dict[int, list[int]] = {}
     for ep, fr, flag in zip(episodes, frames, flags, strict=True):
@@ -147,11 +149,8 @@ def propose_bottlenecks(dataset, env, cfg: AutoAnnotationConfig | None = None) -
     """Automatic proposals for every episode of a simulation-recorded dataset."""
     require_sim_state(dataset)
     cfg = cfg or AUTO_ANNOTATION.get(env.task, AutoAnnotationConfig())
-    table = dataset.hf_dataset.select_columns(["episode_index", "sim_state", "action"]).with_format("numpy")[
-        :
-    ]
-    episodes = np.asarray(table["episode_index"])
-    states, actions = np.asarray(table["sim_state"]), np.asarray(table["action"])
+    table = read_columns(dataset, ["episode_index", "sim_state", "action"])
+    episodes, states, actions = table["episode_index"], table["sim_state"], table["action"]
     out = {}
     for ep in np.unique(episodes):
         rows = episodes == ep

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_juicer.datagen.annotation.flags import BOTTLENECK, read_bottlenecks, require_sim_state
+from lerobot_juicer.datagen.dataset.columns import read_columns
 from lerobot_juicer.datagen.dataset.config import (
     DatasetConfig,
     DatasetRef,
@@ -139,14 +140,13 @@ class InputEpisodes:
         dataset = load_dataset(repo_id, root)
         require_sim_state(dataset)
         self.bottlenecks = read_bottlenecks(dataset)
-        table = dataset.hf_dataset.select_columns(["episode_index", "sim_state", "action", "task_index"])
-        table = table.with_format("numpy")[:]
-        self._episodes = np.asarray(table["episode_index"])
-        self._states = np.asarray(table["sim_state"])
-        self._actions = np.asarray(table["action"], dtype=np.float64)
+        table = read_columns(dataset, ["episode_index", "sim_state", "action", "task_index"])
+        self._episodes = table["episode_index"]
+        self._states = table["sim_state"]
+        self._actions = table["action"].astype(np.float64)
         tasks = dataset.meta.tasks
         index_to_task = {int(i): t for t, i in zip(tasks.index, tasks["task_index"], strict=True)}
-        self._tasks = [index_to_task[int(i)] for i in np.asarray(table["task_index"]).reshape(-1)]
+        self._tasks = [index_to_task[int(i)] for i in table["task_index"].reshape(-1)]
 
     def episode(self, ep: int) -> tuple[np.ndarray, np.ndarray, list[str]]:
         rows = np.flatnonzero(self._episodes == ep)

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from lerobot_juicer.datagen.dataset.columns import read_columns
+
 logger = logging.getLogger(__name__)
 
 # `observation.state` is float32: joints agree with the log's float64 ones to its rounding.
@@ -90,10 +92,9 @@ def episode_offsets(log_joints: np.ndarray, episodes: list[np.ndarray]) -> list[
 
 def recorded_states(dataset, log: StateLog) -> np.ndarray:
     """`sim_state` of every frame, in the dataset's row order."""
-    table = dataset.hf_dataset.select_columns(["episode_index", "frame_index", "observation.state"])
-    table = table.with_format("numpy")[:]
-    episodes, frames = np.asarray(table["episode_index"]), np.asarray(table["frame_index"])
-    joints = np.asarray(table["observation.state"], dtype=np.float64)
+    table = read_columns(dataset, ["episode_index", "frame_index", "observation.state"])
+    episodes, frames = table["episode_index"], table["frame_index"]
+    joints = table["observation.state"].astype(np.float64)
     order = sorted(np.unique(episodes))
     per_episode = []
     for ep in order:
