@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/bench_experts.py --seeds 10 [--robots so100 koch] [--tasks peg_in_hole] [--screw]
     .venv/bin/python benchmarks/bench_experts.py --seeds 10 --tasks round_table --robots so100 --per_seed
+    .venv/bin/python benchmarks/bench_experts.py --first_seed 36 --seeds 248 --tasks peg_in_hole --robots so100
 
 Runs state-only envs (no rendering) through `ExpertProducer`, the path `juicer-demos` records with: an
 episode succeeds when its last frame has the part assembled, released and at rest. A `PlanningFailed`
@@ -58,11 +59,19 @@ def run_cell(
     }
 
 
+def _seed_list(seeds: list[int]) -> str:
+    contiguous = len(seeds) > 2 and seeds == list(range(seeds[0], seeds[-1] + 1))
+    return f"{seeds[0]}–{seeds[-1]}" if contiguous else ", ".join(map(str, seeds))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--seeds", type=int, default=10, help="seeds 0 … SEEDS-1")
+    parser.add_argument("--seeds", type=int, default=10, help="seeds FIRST_SEED … FIRST_SEED+SEEDS-1")
+    parser.add_argument(
+        "--first_seed", type=int, default=0, help="e.g. past the seeds the experts were tuned on (0-35)"
+    )
     parser.add_argument(
         "--only_seeds", type=int, nargs="+", help="these seeds instead (rerun a cell's misses)"
     )
@@ -73,12 +82,12 @@ def main() -> None:
     parser.add_argument("--per_seed", action="store_true", help="print every episode's outcome")
     args = parser.parse_args()
     options = {"screw": True} if args.screw else {}
-    seeds = args.only_seeds or list(range(args.seeds))
+    seeds = args.only_seeds or list(range(args.first_seed, args.first_seed + args.seeds))
     header = (
         f"{'task':<12} {'robot':<6} {'success':>8} {'no plan':>8} {'mean len':>9} {'plan s':>7} {'wall s':>7}"
     )
     print(
-        f"seeds {', '.join(map(str, seeds))} per cell, randomness=low, joint actions, noise={args.noise}, screw={args.screw}"
+        f"seeds {_seed_list(seeds)} per cell, randomness=low, joint actions, noise={args.noise}, screw={args.screw}"
     )
     print(header)
     print("-" * len(header))
