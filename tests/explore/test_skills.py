@@ -28,11 +28,18 @@ from lerobot_juicer.transforms import make_pose, rotation_about
 from tests.explore.scenes import BUTTON_TRAVEL, articulated_env, joint_history, scratch_data, skill_context
 
 
-def _run(ctx, kind: str, check: Holds, **args) -> None:
-    """One leaf with `check`, run by the executor: grasps retried under their own check, then the leaf."""
+def _attempt(ctx, kind: str, check: Holds, **args) -> tuple[bool, str | None]:
+    """One leaf with `check`, run by the executor: grasps retried under their own check, then the leaf.
+    Whether it held with no stop, and the executor's stop reason."""
     leaf = TaskNode(f"{kind} the {args['link']}", check, action=Action(kind, args))
     executor = Executor(ctx, ExecutorConfig(max_retries=20))
-    assert executor.run(leaf) and executor.stop_reason is None, (leaf.description, executor.stop_reason)
+    done = executor.run(leaf)
+    return done and executor.stop_reason is None, executor.stop_reason
+
+
+def _run(ctx, kind: str, check: Holds, **args) -> None:
+    done, stop_reason = _attempt(ctx, kind, check, **args)
+    assert done, (f"{kind} the {args['link']}", stop_reason)
 
 
 def test_every_action_kind_has_a_skill_and_unknown_kinds_list_the_choices():
@@ -221,14 +228,9 @@ def test_open_turns_the_lever_up_about_its_hinge_on_most_seeds_so100():
     opened = []
     for seed in range(5):
         ctx = skill_context(env, seed, deadline=600.0)
-        leaf = TaskNode(
-            "open the lever handle",
-            Holds("check_activated", "lever"),
-            action=Action("open", {"link": "lever handle"}),
-        )
-        executor = Executor(ctx, ExecutorConfig(max_retries=20))
-        opened.append(executor.run(leaf) and executor.stop_reason is None)
-        assert executor.stop_reason in (None, "time budget of 600 s spent"), executor.stop_reason
+        done, stop_reason = _attempt(ctx, "open", Holds("check_activated", "lever"), link="lever handle")
+        opened.append(done)
+        assert stop_reason in (None, "time budget of 600 s spent"), stop_reason
     assert sum(opened) >= 3, opened
 
 

@@ -44,6 +44,7 @@ def replay_episode(env, episode: int, states: np.ndarray, actions: np.ndarray) -
     """`states[i]` is the state `actions[i]` was taken in."""
     env.reset(seed=0)
     env.set_state(states[0])
+    scratch = mujoco.MjData(env.model)  # body positions of any state, the env's own data untouched
     exact, gap, solved = True, 0.0, False
     for i, action in enumerate(actions):
         _, _, terminated, truncated, info = env.step(action)
@@ -51,17 +52,15 @@ def replay_episode(env, episode: int, states: np.ndarray, actions: np.ndarray) -
         if i + 1 < len(states):
             replayed = env.get_state()
             exact = exact and np.array_equal(replayed, states[i + 1])
-            gap = max(
-                gap, float(np.abs(_body_positions(env, replayed) - _body_positions(env, states[i + 1])).max())
-            )
+            apart = _body_positions(scratch, replayed) - _body_positions(scratch, states[i + 1])
+            gap = max(gap, float(np.abs(apart).max()))
         if terminated or truncated:
             break
     return Replay(episode, len(actions), exact, gap, solved)
 
 
-def _body_positions(env, state: np.ndarray) -> np.ndarray:
-    """World positions of every body in `state`, computed on a scratch data (the env's is untouched)."""
-    data = mujoco.MjData(env.model)
-    mujoco.mj_setState(env.model, data, state[: mujoco.mj_stateSize(env.model, STATE_SPEC)], STATE_SPEC)
-    mujoco.mj_kinematics(env.model, data)
+def _body_positions(data: mujoco.MjData, state: np.ndarray) -> np.ndarray:
+    """World positions of every body in `state`, computed on `data`."""
+    mujoco.mj_setState(data.model, data, state[: mujoco.mj_stateSize(data.model, STATE_SPEC)], STATE_SPEC)
+    mujoco.mj_kinematics(data.model, data)
     return data.xpos.copy()
